@@ -1,0 +1,171 @@
+"""The litter cabinet: an open-top ABS box with a tilting basket, a hinged door and a handle.
+
+Geometry (facts.md section 4): outer body 310 (y) x 360 (x) x 445.5 (z) mm, 2.6 kg in all, on the
+trunk right behind the arm. Mechanism, modelled with joint equality constraints:
+
+- `cabinet_handle`: a bar on the top front edge, sliding up (0 .. 114 mm and a little more);
+- `cabinet_basket`: the storage floor, hinged about x at its right (-y) bottom edge, its left
+  edge rising; basket angle = 26 deg / 114 mm * handle lift;
+- `cabinet_door`: the lower part of the right (-y) wall, hinged about x at its top edge, its
+  bottom edge swinging out; door angle = 48 deg / 114 mm * handle lift.
+
+Lifting the handle tilts the basket towards the open door and litter slides out to the robot's
+right side. Released, the weight of basket and door brings the whole mechanism back (gravity
+reset), as on the real cabinet.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from binwalker.robot import constants as C
+
+WALL = 0.006  # ABS wall thickness [m]
+DOOR_HEIGHT = 0.20  # [m]
+# Mass budget [kg]: body 1.75 + basket 0.45 + door 0.30 + handle 0.10 = 2.6
+MASS_BODY, MASS_BASKET, MASS_DOOR, MASS_HANDLE = 1.75, 0.45, 0.30, 0.10
+CABINET_RGBA = [0.10, 0.45, 0.25, 1.0]
+# Where the cabinet sits on the trunk: its bottom on the trunk top, its front just behind link00.
+CABINET_POS_BASE = np.array([-0.012, 0.0, 0.056])  # bottom centre in the base frame [m]
+
+
+def _box(
+    body: mujoco.MjsBody,
+    name: str,
+    half: list[float],
+    pos: list[float],
+    mass: float,
+    rgba: list[float] = CABINET_RGBA,
+) -> None:
+    body.add_geom(
+        name=name,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=half,
+        pos=pos,
+        mass=mass,
+        rgba=rgba,
+        friction=[0.6, 0.01, 0.001],
+    )
+
+
+def add_cabinet(spec: mujoco.MjSpec, trunk: mujoco.MjsBody) -> mujoco.MjsBody:
+    """Add the cabinet and its linked mechanism to `trunk`; returns the cabinet body.
+
+    `spec` must use radians (`spec.compiler.degree = False`), as the Aliengo model does.
+    """
+    if spec.compiler.degree:
+        raise ValueError("add_cabinet needs a spec in radians: set spec.compiler.degree = False")
+    w, d, h = (float(v) for v in C.CABINET_SIZE)  # width (y), depth (x), height (z)
+    hx, hy, hz = d / 2, w / 2, h / 2
+    t = WALL / 2
+    cab = trunk.add_body(name=C.CABINET_BODY, pos=CABINET_POS_BASE.tolist())
+    m_wall = MASS_BODY / 5  # four walls and the fixed floor share the body mass
+    # Front (+x) and back (-x) walls, full height.
+    _box(cab, "cabinet_front", [t, hy, hz], [hx - t, 0, hz], m_wall)
+    _box(cab, "cabinet_back", [t, hy, hz], [-hx + t, 0, hz], m_wall)
+    # Left (+y) wall full height; right (-y) wall above the door.
+    _box(cab, "cabinet_left", [hx, t, hz], [0, hy - t, hz], m_wall)
+    upper = h - DOOR_HEIGHT
+    _box(cab, "cabinet_right", [hx, t, upper / 2], [0, -hy + t, DOOR_HEIGHT + upper / 2], m_wall)
+    # Fixed floor under the basket.
+    _box(cab, "cabinet_floor", [hx, hy, t], [0, 0, t], m_wall)
+    # Storage volume, for "is the item inside" checks.
+    cab.add_site(
+        name=C.CABINET_INSIDE_SITE,
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[hx - WALL, hy - WALL, hz],
+        pos=[0, 0, hz],
+        rgba=[0, 0, 0, 0],
+    )
+
+    # Basket: the storage floor, hinged at its right bottom edge.
+    hinge_y = -hy + WALL
+    basket = cab.add_body(name="cabinet_basket_body", pos=[0, hinge_y, 2 * WALL])
+    basket.add_joint(
+        name=C.CABINET_BASKET_JOINT,
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[1, 0, 0],
+        range=[0.0, C.BASKET_ANGLE_OPEN * 1.15],
+        damping=0.05,
+    )
+    inner_w = w - 2 * WALL
+    _box(
+        basket,
+        "cabinet_basket_floor",
+        [hx - WALL - 0.002, inner_w / 2 - 0.002, t],
+        [0, inner_w / 2, t],
+        MASS_BASKET,
+        rgba=[0.2, 0.2, 0.2, 1.0],
+    )
+
+    # Door: lower part of the right wall, hinged at its top edge, opening outwards (-y).
+    door = cab.add_body(name="cabinet_door_body", pos=[0, -hy + t, DOOR_HEIGHT])
+    door.add_joint(
+        name=C.CABINET_DOOR_JOINT,
+        type=mujoco.mjtJoint.mjJNT_HINGE,
+        axis=[-1, 0, 0],
+        range=[0.0, C.DOOR_ANGLE_OPEN * 1.15],
+        damping=0.05,
+    )
+    _box(
+        door,
+        "cabinet_door_plate",
+        [hx - 0.002, t, DOOR_HEIGHT / 2 - 0.001],
+        [0, 0, -DOOR_HEIGHT / 2],
+        MASS_DOOR,
+        rgba=[0.08, 0.35, 0.2, 1.0],
+    )
+
+    # Handle: a bar above the top front edge, sliding up.
+    handle = cab.add_body(name="cabinet_handle_body", pos=[hx - 0.04, 0, h + 0.03])
+    handle.add_joint(
+        name=C.CABINET_HANDLE_JOINT,
+        type=mujoco.mjtJoint.mjJNT_SLIDE,
+        axis=[0, 0, 1],
+        range=[0.0, C.HANDLE_LIFT * 1.1],
+        damping=0.5,
+    )
+    handle.add_geom(
+        name="cabinet_handle_bar",
+        type=mujoco.mjtGeom.mjGEOM_CYLINDER,
+        size=[0.011, 0.07, 0],
+        quat=[np.sqrt(0.5), np.sqrt(0.5), 0, 0],
+        mass=MASS_HANDLE * 0.6,
+        rgba=[0.9, 0.5, 0.1, 1.0],
+        friction=[1.0, 0.02, 0.002],
+    )
+    for side in (-1, 1):
+        handle.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_BOX,
+            size=[0.006, 0.006, 0.02],
+            pos=[0, side * 0.064, -0.02],
+            mass=MASS_HANDLE * 0.2,
+            rgba=[0.9, 0.5, 0.1, 1.0],
+            contype=0,
+            conaffinity=0,
+        )
+    handle.add_site(name=C.CABINET_HANDLE_SITE, pos=[0, 0, 0], size=[0.01, 0, 0])
+
+    # The two links of the real mechanism as joint couplings: basket and door follow the handle.
+    for joint, angle in (
+        (C.CABINET_BASKET_JOINT, C.BASKET_ANGLE_OPEN),
+        (C.CABINET_DOOR_JOINT, C.DOOR_ANGLE_OPEN),
+    ):
+        eq = spec.add_equality(
+            type=mujoco.mjtEq.mjEQ_JOINT,
+            name1=joint,
+            name2=C.CABINET_HANDLE_JOINT,
+            objtype=mujoco.mjtObj.mjOBJ_JOINT,
+        )
+        data = np.zeros(12)
+        data[1] = angle / C.HANDLE_LIFT  # [rad / m]
+        eq.data = data
+        eq.solref = [0.005, 1.0]
+    for a, b in (
+        ("cabinet_basket_body", "cabinet_door_body"),
+        ("cabinet_handle_body", "cabinet_basket_body"),
+        ("cabinet_handle_body", "cabinet_door_body"),
+    ):
+        spec.add_exclude(bodyname1=a, bodyname2=b)
+    return cab

@@ -1,0 +1,118 @@
+"""Scenes build from their config; the onboard camera sees the ground and litter ahead."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from binwalker.robot import constants as C
+from binwalker.robot.assembly import RobotConfig
+from binwalker.robot.camera import R_MJCAM_TO_OPTICAL
+from binwalker.runtime.render import Views
+from binwalker.world.litter import LITTER, LITTER_TYPES, litter_ground_truth
+from binwalker.world.scene import (
+    LitterPlacement,
+    Obstacle,
+    Pose2D,
+    SceneConfig,
+    build_scene,
+    picnic_config,
+)
+
+FAST = RobotConfig(visual_meshes=False)
+
+
+def test_picnic_scene_has_benches_station_and_bottles() -> None:
+    scene = build_scene(picnic_config(seed=3))
+    m = scene.model
+    tables = [m.body(i).name for i in range(m.nbody) if m.body(i).name.startswith("picnic_table")]
+    assert len(tables) >= 3
+    assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "station") >= 0
+    assert len(scene.litter_names) == 3
+
+
+def test_bad_scene_config_names_the_problem() -> None:
+    with pytest.raises(ValueError, match="terrain 'lava' unknown"):
+        SceneConfig(terrain="lava")
+    with pytest.raises(ValueError, match="litter type 'tyre' unknown"):
+        SceneConfig(litter=(LitterPlacement("tyre", 1, 0),))
+    with pytest.raises(ValueError, match="obstacle type"):
+        SceneConfig(obstacles=(Obstacle("tree", 1, 0),))
+
+
+def test_rough_scene_is_rough_and_seeded() -> None:
+    a = build_scene(SceneConfig(terrain="rough", seed=5, robot_cfg=FAST, station=None))
+    b = build_scene(SceneConfig(terrain="rough", seed=5, robot_cfg=FAST, station=None))
+    assert a.heightfield is not None and b.heightfield is not None
+    np.testing.assert_array_equal(a.heightfield.heights, b.heightfield.heights)
+    h = a.heightfield.heights
+    assert h.max() - h.min() > 0.05  # bumps, ramps, steps
+    grad = np.abs(np.diff(h, axis=1)) / a.heightfield.resolution
+    assert grad.max() > 0.25  # slopes / step edges present
+    # Robot start disc is flat.
+    xs = np.linspace(-0.4, 0.4, 9)
+    heights = a.heightfield.height_at(xs, xs)
+    assert np.ptp(heights) < 0.005
+
+
+@pytest.mark.parametrize("kind", LITTER_TYPES)
+def test_litter_rests_where_placed_with_true_size_and_mass(kind: str) -> None:
+    yaw = 0.7
+    scene = build_scene(
+        SceneConfig(station=None, robot_cfg=FAST, litter=(LitterPlacement(kind, 1.5, 0.5, yaw),))
+    )
+    m, d = scene.model, mujoco.MjData(scene.model)
+    scene.reset(d)
+    name = scene.litter_names[0]
+    assert m.body(name).mass[0] == pytest.approx(LITTER[kind].mass)
+    for _ in range(500):
+        mujoco.mj_step(m, d)
+    gt = litter_ground_truth(m, d, name, kind)
+    assert np.linalg.norm(gt.pos_world[:2] - [1.5, 0.5]) < 0.02
+    assert gt.pos_world[2] == pytest.approx(LITTER[kind].rest_height, abs=0.006)
+    if LITTER[kind].has_axis:
+        expected = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+        assert abs(gt.axis_world @ expected) > 0.99
+    else:
+        assert gt.axis_world is None
+
+
+def test_camera_sees_ground_from_035_to_15_m_ahead() -> None:
+    scene = build_scene(SceneConfig(station=None, robot_cfg=FAST))
+    m, d = scene.model, mujoco.MjData(scene.model)
+    scene.reset(d)
+    cam = m.camera(C.CAMERA_NAME).id
+    p_cam = d.cam_xpos[cam]
+    R_opt = d.cam_xmat[cam].reshape(3, 3) @ R_MJCAM_TO_OPTICAL  # optical -> world
+    intr = FAST.camera
+    for ahead in (0.35, 0.8, 1.5):
+        point = np.array([p_cam[0] + ahead, 0.0, 0.0])
+        p = R_opt.T @ (point - p_cam)
+        u, v = intr.fx * p[0] / p[2] + intr.cx, intr.fy * p[1] / p[2] + intr.cy
+        assert p[2] > 0 and 0 <= u < intr.width and 0 <= v < intr.height, (ahead, u, v)
+
+
+def test_bottle_08m_ahead_covers_over_200_pixels() -> None:
+    scene = build_scene(
+        SceneConfig(
+            station=None,
+            robot_cfg=FAST,
+            robot=Pose2D(0, 0, 0),
+            litter=(LitterPlacement("bottle_500ml", 0.3 + 0.8, 0.0, 1.2),),
+        )
+    )
+    m, d = scene.model, mujoco.MjData(scene.model)
+    scene.reset(d)
+    views = Views(m, 640, 480)
+    try:
+        seg = views.onboard_segmentation(d)
+        depth = views.onboard_depth(d)
+    finally:
+        views.close()
+    bottle_geoms = [
+        i for i in range(m.ngeom) if m.geom_bodyid[i] == m.body(scene.litter_names[0]).id
+    ]
+    pixels = int(np.isin(seg, bottle_geoms).sum())
+    assert pixels > 200, f"bottle covers {pixels} px"
+    assert depth.shape == (480, 640) and np.isfinite(depth).all()

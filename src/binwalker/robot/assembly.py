@@ -34,8 +34,8 @@ class RobotConfig:
     training ablations. visual_meshes=False drops the Aliengo STL meshes (faster compile).
     """
 
-    leg_kp: float = 40.0
-    leg_kd: float = 1.5
+    leg_kp: float = 50.0
+    leg_kd: float = 2.0
     arm: ArmGains = field(default_factory=ArmGains)
     with_arm: bool = True
     with_cabinet: bool = True

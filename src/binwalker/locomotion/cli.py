@@ -1,0 +1,115 @@
+"""Locomotion subcommands: `train locomotion`, `export`, `eval locomotion`, `bench train`."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+
+def _train(args: argparse.Namespace) -> int:
+    from binwalker.locomotion.train import train
+
+    report = train(
+        Path(args.run_dir),
+        args.iterations,
+        terrain=args.terrain,
+        num_envs=args.num_envs,
+        resume=args.resume,
+        seed=args.seed,
+        init_from=Path(args.init_from) if args.init_from else None,
+    )
+    print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
+    return 0
+
+
+def register(groups: dict[str, Any]) -> None:
+    p = groups["train"].add_parser("locomotion", help="train the locomotion policy (PPO)")
+    p.add_argument("--run-dir", default="runs/locomotion/flat", help="run folder")
+    p.add_argument("--iterations", type=int, default=1500)
+    p.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    p.add_argument("--num-envs", type=int, default=None)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
+    p.add_argument("--init-from", default=None, help="checkpoint to start a new run from")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_train)
+    _register_more(groups)
+
+
+def _export(args: argparse.Namespace) -> int:
+    from binwalker.locomotion.export import export_policy
+    from binwalker.locomotion.train import latest_checkpoint
+
+    run_dir = Path(args.run_dir)
+    ckpt = Path(args.checkpoint) if args.checkpoint else latest_checkpoint(run_dir)
+    if ckpt is None or not ckpt.is_file():
+        print(f"error: no checkpoint found (looked in {run_dir} for model_*.pt)")
+        return 2
+    info = export_policy(ckpt, run_dir, Path(args.out))
+    print(json.dumps(info, indent=2))
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from binwalker.locomotion.evaluate import EvalConfig, evaluate
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+
+    cfg = EvalConfig(
+        terrain=args.terrain,
+        episodes=args.episodes,
+        episode_s=args.episode_s,
+        push=args.push,
+        fixed_vx=args.fixed_vx,
+        seed=args.seed,
+    )
+    if cfg.terrain == "rough" and cfg.fixed_vx is None:
+        cfg.fixed_vx = 0.4
+    result = evaluate(cfg, Path(args.policy) if args.policy else DEFAULT_POLICY_DIR)
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from binwalker.locomotion.bench import bench_train
+
+    result = bench_train(num_envs=args.num_envs, iterations=args.iterations)
+    print(json.dumps(result, indent=2) if args.json else result)
+    return 0
+
+
+def _register_more(groups: dict[str, Any]) -> None:
+    p = groups["bench"].add_parser("train", help="training env steps/s vs the physics bound")
+    p.add_argument("--num-envs", type=int, default=512)
+    p.add_argument("--iterations", type=int, default=5)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_bench)
+
+    p = groups["top"].add_parser(
+        "export", help="export a locomotion checkpoint to ONNX/TorchScript"
+    )
+    p.add_argument("--run-dir", default="runs/locomotion/flat")
+    p.add_argument("--checkpoint", default=None, help="model_<it>.pt (default: newest)")
+    p.add_argument("--out", default="src/binwalker/assets/locomotion")
+    p.set_defaults(func=_export)
+
+    p = groups["eval"].add_parser("locomotion", help="evaluate the policy (500 Hz sim-to-sim)")
+    p.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--episode-s", type=float, default=20.0)
+    p.add_argument("--push", type=float, default=0.0, help="push magnitude [m/s]")
+    p.add_argument(
+        "--fixed-vx",
+        type=float,
+        default=None,
+        help="walk at this speed with random heading (default 0.4 on rough)",
+    )
+    p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_eval)

@@ -1,0 +1,181 @@
+"""Locomotion configs, built by plain factory functions (`make_flat_cfg`, `make_rough_cfg`).
+
+Edit the returned dataclass instead of subclassing. `to_dict` / `from_dict` write and read the
+resolved config of a run (`config.yaml` in the run folder, loaded with `yaml.safe_load`).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from typing import Any
+
+from binwalker.locomotion.gait import GaitConfig
+
+
+def default_reward_weights() -> dict[str, float]:
+    """Table I of the paper with the authors' weights, plus sharper height/pitch terms."""
+    return {
+        "base_linear_velocity": 2.0,
+        "yaw_rate_tracking": 1.0,
+        "base_angular_velocity": 0.25,
+        "vertical_velocity": 2.0,
+        "base_orientation": 5.0,
+        "base_height": 1.0,
+        "base_height_precise": 1.0,
+        "base_pitch_precise": 1.0,
+        "joint_torques": 2.5e-6,
+        "joint_acceleration": 2.5e-7,
+        "joint_energy": 1e-4,
+        "undesired_contact": 1.0,
+        "action_rate": 0.01,
+        "action_smoothness": 0.001,
+        "feet_contact_suggestion": 0.25,
+        "feet_height_clearance": 0.25,
+        "feet_to_hips": 1.5,
+    }
+
+
+@dataclass
+class CommandRanges:
+    """Uniform command ranges. Height is an offset from the nominal 0.35 m [m]; pitch [rad]."""
+
+    vx: tuple[float, float] = (-0.5, 0.5)
+    vy: tuple[float, float] = (-0.25, 0.25)
+    wz: tuple[float, float] = (-0.5, 0.5)
+    height: tuple[float, float] = (-0.15, 0.05)
+    pitch: tuple[float, float] = (-0.3, 0.3)
+    standing_fraction: float = 0.2  # share of commands with zero velocity
+    pose_zero_fraction: float = 0.3  # share of commands with zero height/pitch offset
+    resample_s: tuple[float, float] = (5.0, 10.0)
+
+
+@dataclass
+class Randomization:
+    friction: tuple[float, float] = (0.2, 1.25)
+    payload_kg: tuple[float, float] = (0.0, 1.0)  # litter in the cabinet
+    base_mass_kg: tuple[float, float] = (-1.0, 2.0)  # added to the trunk
+    link_mass_scale: tuple[float, float] = (0.9, 1.1)
+    joint_friction_scale: tuple[float, float] = (0.2, 2.0)
+    kp_delta: float = 5.0  # [N m / rad]
+    kd_delta: float = 0.5  # [N m s / rad]
+    push_interval_s: tuple[float, float] = (10.0, 15.0)
+    push_velocity: float = 0.5  # [m/s], per axis in the horizontal plane
+    obs_noise: float = 1.0  # scale of the per-channel noise below (0 disables)
+    action_noise: float = 0.05
+    num_model_variants: int = 32
+
+
+@dataclass
+class TerrainCurriculum:
+    """Training terrain: a grid of tiles, rows of increasing difficulty, columns of types."""
+
+    enabled: bool = False
+    tile_size: float = 4.0  # [m]
+    rows: int = 6  # difficulty levels
+    cols: int = 6
+    max_bump: float = 0.06  # [m] peak-to-peak at the hardest row
+    max_slope: float = 0.35
+    max_step: float = 0.08  # [m]
+    promote_distance: float = 0.5  # fraction of the commanded distance walked to level up
+
+
+@dataclass
+class LocomotionEnvConfig:
+    num_envs: int = 256
+    physics_dt: float = 0.005  # [s]; 200 Hz training physics
+    decimation: int = 4  # policy at 50 Hz
+    episode_s: float = 20.0
+    history: int = 5  # stacked frames
+    action_scale: float = 0.25
+    action_clip: float = 5.0
+    action_lowpass: float = 0.8  # a = 0.8 a_new + 0.2 a_prev
+    leg_kp: float = 50.0
+    leg_kd: float = 2.0
+    nominal_height: float = 0.35  # [m]
+    max_tilt_rad: float = 1.0  # terminate beyond this roll/pitch
+    min_height: float = 0.14  # [m]; terminate below
+    gait: GaitConfig = field(default_factory=GaitConfig)
+    commands: CommandRanges = field(default_factory=CommandRanges)
+    randomization: Randomization = field(default_factory=Randomization)
+    terrain: TerrainCurriculum = field(default_factory=TerrainCurriculum)
+    rewards: dict[str, float] = field(default_factory=default_reward_weights)
+    nthread: int = 2
+    seed: int = 0
+
+
+def make_flat_cfg() -> LocomotionEnvConfig:
+    return LocomotionEnvConfig()
+
+
+def make_rough_cfg() -> LocomotionEnvConfig:
+    cfg = LocomotionEnvConfig()
+    cfg.terrain.enabled = True
+    return cfg
+
+
+def make_ppo_cfg() -> dict[str, Any]:
+    """rsl-rl-lib OnPolicyRunner config (PPO, asymmetric actor/critic MLPs 3 x 128 ELU)."""
+    mlp = {
+        "class_name": "MLPModel",
+        "hidden_dims": [128, 128, 128],
+        "activation": "elu",
+        "obs_normalization": True,
+    }
+    return {
+        "num_steps_per_env": 24,
+        "save_interval": 50,
+        "obs_groups": {"actor": ["policy"], "critic": ["critic"]},
+        "actor": {
+            **mlp,
+            "distribution_cfg": {
+                "class_name": "GaussianDistribution",
+                "init_std": 1.0,
+                "std_type": "scalar",
+            },
+        },
+        "critic": dict(mlp),
+        "algorithm": {
+            "class_name": "PPO",
+            "num_learning_epochs": 5,
+            "num_mini_batches": 4,
+            "clip_param": 0.2,
+            "gamma": 0.99,
+            "lam": 0.95,
+            "value_loss_coef": 1.0,
+            "entropy_coef": 0.005,
+            "learning_rate": 1e-3,
+            "max_grad_norm": 1.0,
+            "schedule": "adaptive",
+            "desired_kl": 0.01,
+        },
+        "logger": "tensorboard",
+        "check_for_nan": True,
+    }
+
+
+def to_dict(cfg: LocomotionEnvConfig) -> dict[str, Any]:
+    d = asdict(cfg)
+    return copy.deepcopy(d)
+
+
+def _build(cls: type, data: dict[str, Any]) -> Any:
+    known = {f.name: f for f in fields(cls)}
+    unknown = set(data) - set(known)
+    if unknown:
+        raise KeyError(f"unknown {cls.__name__} keys {sorted(unknown)}; expected {sorted(known)}")
+    kwargs: dict[str, Any] = {}
+    defaults = cls()
+    for name, value in data.items():
+        current = getattr(defaults, name)
+        if is_dataclass(current):
+            kwargs[name] = _build(type(current), value)
+        elif isinstance(current, tuple):
+            kwargs[name] = tuple(value)
+        else:
+            kwargs[name] = value
+    return cls(**kwargs)
+
+
+def from_dict(data: dict[str, Any]) -> LocomotionEnvConfig:
+    return _build(LocomotionEnvConfig, data)

@@ -1,0 +1,430 @@
+"""Batched MuJoCo locomotion environment on the CPU, implementing rsl-rl-lib's `VecEnv`.
+
+N robots live in one process as rows of a full-physics state array; each policy step advances
+all of them `decimation` physics steps with `mujoco.rollout` (C, threaded across cores, one
+domain-randomised model variant per robot). Python only touches batched numpy arrays: actions
+in, observations and rewards out.
+
+Shapes: actions (N, 12); observations {"policy": (N, 5 * 58 + 6), "critic": (N, 58 + 6 + 13)}.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import mujoco
+import mujoco.rollout
+import numpy as np
+import torch
+from rsl_rl.env import VecEnv
+from tensordict import TensorDict
+
+from binwalker.locomotion import gait
+from binwalker.locomotion.config import LocomotionEnvConfig, to_dict
+from binwalker.locomotion.model import (
+    build_training_spec,
+    make_variants,
+    sensor_layout,
+)
+from binwalker.locomotion.observation import (
+    FrameHistory,
+    add_noise,
+    base_frame_quantities,
+    proprio_frame,
+    quat_to_mat,
+    roll_pitch_yaw,
+)
+from binwalker.locomotion.rewards import RewardState, compute_rewards
+from binwalker.locomotion.terrain_grid import TerrainGrid
+from binwalker.robot import constants as C
+from binwalker.robot.index import RobotIndex
+from binwalker.robot.stand import FOOT_RADIUS, nominal_feet_base
+
+CRITIC_EXTRA = (
+    13  # height, terrain pitch, 4 contacts, friction, added mass, true lin vel (3), level, pad
+)
+
+
+@dataclass
+class StepInfo:
+    """Per-step arrays kept for evaluation (N robots)."""
+
+    lin_vel_b: np.ndarray
+    ang_vel_b: np.ndarray
+    height: np.ndarray
+    pitch: np.ndarray
+    cmd: np.ndarray
+    fell: np.ndarray
+
+
+class LocomotionEnv(VecEnv):
+    def __init__(self, cfg: LocomotionEnvConfig, device: str = "cpu") -> None:
+        self.cfg = cfg
+        self.device = device
+        self.num_envs = cfg.num_envs
+        self.num_actions = 12
+        self.rng = np.random.default_rng(cfg.seed)
+        self.terrain = TerrainGrid(cfg.terrain, seed=cfg.seed) if cfg.terrain.enabled else None
+        spec = build_training_spec(cfg, self.terrain.heightfield if self.terrain else None)
+        self.model = spec.compile()
+        self.idx = RobotIndex.from_model(self.model)
+        self.sensors = sensor_layout(self.model)
+        self.variants, self.variant_params = make_variants(
+            self.model, cfg.randomization, cfg, self.rng
+        )
+        self.variant_of = self.rng.integers(0, len(self.variants), self.num_envs)
+        self.datas = [mujoco.MjData(self.model) for _ in range(cfg.nthread)]
+        self.pool = mujoco.rollout.Rollout(nthread=cfg.nthread)
+        self.dt = cfg.physics_dt * cfg.decimation
+        self.max_episode_length = int(round(cfg.episode_s / self.dt))
+        self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
+
+        # State template and layout (time, qpos, qvel, act, ...).
+        d = mujoco.MjData(self.model)
+        self.idx.set_standing(self.model, d, z=cfg.nominal_height)
+        self.spec_full = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        self.nstate = mujoco.mj_stateSize(self.model, self.spec_full)
+        template = np.empty(self.nstate)
+        mujoco.mj_getState(self.model, d, template, self.spec_full)
+        self.qpos_adr = 1
+        self.qvel_adr = 1 + self.model.nq
+        assert np.allclose(template[self.qpos_adr : self.qvel_adr], d.qpos)
+        self.template = template
+        self.state = np.tile(template, (self.num_envs, 1))
+        self.ctrl = np.tile(d.ctrl.copy(), (self.num_envs, 1))
+        self._scratch = mujoco.MjData(self.model)
+        self._out_state = np.zeros((self.num_envs, cfg.decimation, self.nstate))
+        self._out_sens = np.zeros((self.num_envs, cfg.decimation, self.model.nsensordata))
+
+        n = self.num_envs
+        self.hip_xy = C.HIP_POS_BASE[:, :2]
+        self.feet_xy_ref = (nominal_feet_base()[:, :2] - self.hip_xy).astype(np.float32)
+        self.cmd = np.zeros((n, 5), np.float32)
+        self.cmd_timer = np.zeros(n)
+        self.push_timer = np.zeros(n)
+        self.t = np.zeros(n)  # gait clock time [s]
+        self.action = np.zeros((n, 12), np.float32)  # filtered, unscaled
+        self.q_des = np.tile(C.LEG_DEFAULT_Q, (n, 1)).astype(np.float32)
+        self.q_des_prev = self.q_des.copy()
+        self.q_des_prev2 = self.q_des.copy()
+        self.qd_prev = np.zeros((n, 12), np.float32)
+        self.q_arm = np.tile(C.ARM_REST_Q, (n, 1)).astype(np.float32)
+        self.level = np.zeros(n, dtype=int)
+        self.origin = np.zeros((n, 2))
+        self.history = FrameHistory(n, cfg.history)
+        self.ep_sums: dict[str, np.ndarray] = {}
+        self.last_info: StepInfo | None = None
+        self._obs: TensorDict | None = None
+        self.reset_all()
+
+    # ------------------------------------------------------------------ state access
+    @property
+    def qpos(self) -> np.ndarray:
+        return self.state[:, self.qpos_adr : self.qpos_adr + self.model.nq]
+
+    @property
+    def qvel(self) -> np.ndarray:
+        return self.state[:, self.qvel_adr : self.qvel_adr + self.model.nv]
+
+    def ground_height(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        if self.terrain is None:
+            return np.zeros_like(np.asarray(x, dtype=float))
+        return self.terrain.heightfield.height_at(x, y)
+
+    # ------------------------------------------------------------------ resets
+    def _sample_arm(self, count: int) -> np.ndarray:
+        """Arm poses drawn uniformly inside the joint limits, rejecting poses that put a link
+        within 8 cm of the ground under a standing robot."""
+        out = np.zeros((count, 6))
+        d = self._scratch
+        mujoco.mj_resetData(self.model, d)
+        self.idx.set_standing(self.model, d, z=self.cfg.nominal_height)
+        arm_bodies = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, b)
+            for b in (*C.ARM_BODY_NAMES[2:], C.GRIPPER_BODY)
+        ]
+        tool = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, C.TOOL_SITE)
+        for k in range(count):
+            for _ in range(50):
+                q = self.rng.uniform(C.ARM_Q_LOWER, C.ARM_Q_UPPER)
+                d.qpos[self.idx.arm_qpos] = q
+                mujoco.mj_kinematics(self.model, d)
+                low = min(d.xpos[arm_bodies, 2].min(), d.site_xpos[tool, 2])
+                if low > 0.08 + 0.15:  # 0.15 m margin for crouching and pitching
+                    break
+            out[k] = q
+        return out
+
+    def _sample_commands(self, ids: np.ndarray) -> None:
+        c = self.cfg.commands
+        k = len(ids)
+        r = self.rng
+        cmd = np.stack(
+            [
+                r.uniform(*c.vx, k),
+                r.uniform(*c.vy, k),
+                r.uniform(*c.wz, k),
+                r.uniform(*c.height, k),
+                r.uniform(*c.pitch, k),
+            ],
+            axis=1,
+        )
+        standing = r.random(k) < c.standing_fraction
+        cmd[standing, :3] = 0.0
+        zero_pose = r.random(k) < c.pose_zero_fraction
+        cmd[zero_pose, 3:] = 0.0
+        self.cmd[ids] = cmd
+        self.cmd_timer[ids] = r.uniform(*c.resample_s, k)
+
+    def _reset(self, ids: np.ndarray) -> None:
+        if len(ids) == 0:
+            return
+        k = len(ids)
+        r = self.rng
+        if self.terrain is not None:
+            self.origin[ids] = self.terrain.spawn_points(self.level[ids], r)
+        x = self.origin[ids, 0] + r.uniform(-0.5, 0.5, k)
+        y = self.origin[ids, 1] + r.uniform(-0.5, 0.5, k)
+        yaw = r.uniform(-np.pi, np.pi, k)
+        st = np.tile(self.template, (k, 1))
+        qp = st[:, self.qpos_adr : self.qpos_adr + self.model.nq]
+        qp[:, 0] = x
+        qp[:, 1] = y
+        qp[:, 2] = self.ground_height(x, y) + self.cfg.nominal_height + 0.02
+        qp[:, 3] = np.cos(yaw / 2)
+        qp[:, 4:6] = 0.0
+        qp[:, 6] = np.sin(yaw / 2)
+        q_leg = C.LEG_DEFAULT_Q + r.uniform(-0.1, 0.1, (k, 12))
+        qp[:, self.idx.leg_qpos] = q_leg
+        arm = self._sample_arm(k)
+        qp[:, self.idx.arm_qpos] = arm
+        self.state[ids] = st
+        self.variant_of[ids] = r.integers(0, len(self.variants), k)
+        self.q_arm[ids] = arm
+        self.ctrl[np.ix_(ids, self.idx.arm_ctrl)] = arm
+        self.ctrl[np.ix_(ids, self.idx.leg_ctrl)] = q_leg
+        self.action[ids] = 0.0
+        self.q_des[ids] = q_leg
+        self.q_des_prev[ids] = q_leg
+        self.q_des_prev2[ids] = q_leg
+        self.qd_prev[ids] = 0.0
+        self.t[ids] = r.uniform(0, 1.0 / self.cfg.gait.step_frequency, k)
+        self.push_timer[ids] = r.uniform(*self.cfg.randomization.push_interval_s, k)
+        self._sample_commands(ids)
+        self.episode_length_buf[torch.as_tensor(ids)] = 0
+
+    def reset_all(self) -> None:
+        self._reset(np.arange(self.num_envs))
+        frame, _ = self._frame()
+        self.history.reset(np.arange(self.num_envs), frame)
+        self._obs = self._make_obs(frame, np.zeros((self.num_envs, 4)))
+
+    # ------------------------------------------------------------------ observations
+    def _frame(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        qp, qv = self.qpos, self.qvel
+        lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6])
+        phases = gait.leg_phases(self.t, self.cfg.gait)
+        moving = gait.is_moving_command(self.cmd[:, :3], self.cfg.gait)
+        clock = gait.clock_features(phases, moving)
+        q_rel = qp[:, self.idx.leg_qpos] - C.LEG_DEFAULT_Q
+        qd = qv[:, self.idx.leg_qvel]
+        frame = proprio_frame(lin_b, ang_b, grav_b, self.cmd, q_rel, qd, self.action, clock)
+        extras = {
+            "lin_b": lin_b,
+            "ang_b": ang_b,
+            "grav_b": grav_b,
+            "phases": phases,
+            "moving": moving,
+        }
+        return frame, extras
+
+    def _make_obs(self, frame: np.ndarray, contact: np.ndarray) -> TensorDict:
+        noisy = add_noise(frame, self.cfg.randomization.obs_noise, self.rng)
+        self.history.frames[:, -1] = noisy
+        actor = np.concatenate([self.history.stacked(), self.q_arm], axis=1)
+        qp = self.qpos
+        h = qp[:, 2] - self.ground_height(qp[:, 0], qp[:, 1])
+        params = np.array(
+            [
+                [self.variant_params[v].friction, self.variant_params[v].added_mass]
+                for v in self.variant_of
+            ],
+            dtype=np.float32,
+        )
+        lin_b = frame[:, 0:3]
+        critic = np.concatenate(
+            [
+                frame,
+                self.q_arm,
+                h[:, None],
+                self._terrain_pitch()[:, None],
+                contact,
+                params,
+                lin_b,
+                self.level[:, None] / 10.0,
+                np.zeros((self.num_envs, 1)),
+            ],
+            axis=1,
+        ).astype(np.float32)
+        return TensorDict(
+            {
+                "policy": torch.from_numpy(actor.astype(np.float32)),
+                "critic": torch.from_numpy(critic),
+            },
+            batch_size=[self.num_envs],
+        )
+
+    def _terrain_pitch(self) -> np.ndarray:
+        if self.terrain is None:
+            return np.zeros(self.num_envs)
+        qp = self.qpos
+        R = quat_to_mat(qp[:, 3:7])
+        _, _, yaw = roll_pitch_yaw(R)
+        dx, dy = 0.2 * np.cos(yaw), 0.2 * np.sin(yaw)
+        h_front = self.ground_height(qp[:, 0] + dx, qp[:, 1] + dy)
+        h_back = self.ground_height(qp[:, 0] - dx, qp[:, 1] - dy)
+        return np.arctan2(h_back - h_front, 0.4)  # nose-down positive when going downhill
+
+    def get_observations(self) -> TensorDict:
+        assert self._obs is not None
+        return self._obs
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: torch.Tensor) -> tuple[TensorDict, torch.Tensor, torch.Tensor, dict]:
+        cfg, rnd = self.cfg, self.cfg.randomization
+        a = np.clip(
+            actions.detach().cpu().numpy().astype(np.float32), -cfg.action_clip, cfg.action_clip
+        )
+        if rnd.action_noise > 0:
+            a = a + self.rng.normal(0.0, rnd.action_noise, a.shape).astype(np.float32)
+        self.action = cfg.action_lowpass * a + (1.0 - cfg.action_lowpass) * self.action
+        self.q_des_prev2 = self.q_des_prev
+        self.q_des_prev = self.q_des
+        self.q_des = (C.LEG_DEFAULT_Q + cfg.action_scale * self.action).astype(np.float32)
+        self.ctrl[:, self.idx.leg_ctrl] = self.q_des
+        models = [self.variants[v] for v in self.variant_of]
+        control = np.repeat(self.ctrl[:, None, :], cfg.decimation, axis=1)
+        state, sens = self.pool.rollout(
+            models,
+            self.datas,
+            self.state,
+            control,
+            nstep=cfg.decimation,
+            skip_checks=True,
+            state=self._out_state,
+            sensordata=self._out_sens,
+        )
+        self.state = state[:, -1].copy()
+        sens_last = sens[:, -1]
+        self.t += self.dt
+        self.episode_length_buf += 1
+
+        qp, qv = self.qpos, self.qvel
+        R = quat_to_mat(qp[:, 3:7])
+        roll, pitch, yaw = roll_pitch_yaw(R)
+        contact = (sens[:, :, self.sensors.foot_touch].max(axis=1) > 1.0).astype(np.float32)
+        undesired = (sens[:, :, self.sensors.undesired_touch].max(axis=1) > 1.0).sum(axis=1)
+        frame, ex = self._frame()
+        ground = self.ground_height(qp[:, 0], qp[:, 1])
+        height = qp[:, 2] - ground
+        tau = sens_last[:, self.sensors.leg_torque]
+        qd = qv[:, self.idx.leg_qvel]
+        qdd = (qd - self.qd_prev) / self.dt
+        self.qd_prev = qd.astype(np.float32)
+        feet_w = sens_last[:, self.sensors.foot_pos].reshape(-1, 4, 3)
+        foot_h = (
+            feet_w[:, :, 2] - FOOT_RADIUS - self.ground_height(feet_w[:, :, 0], feet_w[:, :, 1])
+        )
+        # Foot minus hip in the horizontal (yaw) frame.
+        cy, sy = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
+        hip_w = qp[:, None, :3] + np.einsum("nij,kj->nki", R, C.HIP_POS_BASE)
+        dxy = feet_w[:, :, :2] - hip_w[:, :, :2]
+        feet_xy_h = np.stack(
+            [cy * dxy[..., 0] + sy * dxy[..., 1], -sy * dxy[..., 0] + cy * dxy[..., 1]], axis=-1
+        )
+        c_des = gait.desired_contact(ex["phases"], ex["moving"], cfg.gait)
+        swing_ref = gait.swing_height_reference(ex["phases"], ex["moving"], cfg.gait)
+        rs = RewardState(
+            lin_vel_b=ex["lin_b"],
+            ang_vel_b=ex["ang_b"],
+            cmd=self.cmd,
+            height=height,
+            height_des=cfg.nominal_height + self.cmd[:, 3],
+            pitch=pitch,
+            roll=roll,
+            terrain_pitch=self._terrain_pitch(),
+            tau=tau,
+            qd=qd,
+            qdd=qdd,
+            q_des=self.q_des,
+            q_des_prev=self.q_des_prev,
+            q_des_prev2=self.q_des_prev2,
+            contact=contact,
+            contact_des=c_des,
+            swing=1.0 - c_des,
+            foot_height=foot_h,
+            foot_height_des=swing_ref,
+            feet_xy_h=feet_xy_h,
+            feet_xy_ref=self.feet_xy_ref,
+            undesired_contacts=undesired,
+        )
+        reward, parts = compute_rewards(rs, cfg.rewards, self.dt)
+        base_contact = sens[:, :, self.sensors.undesired_touch.start].max(axis=1) > 1.0
+        fell = (
+            (np.abs(roll) > cfg.max_tilt_rad)
+            | (np.abs(pitch - self.cmd[:, 4]) > cfg.max_tilt_rad)
+            | (height < cfg.min_height)
+            | base_contact
+            | ~np.isfinite(qp).all(axis=1)
+        )
+        timeout = self.episode_length_buf.numpy() >= self.max_episode_length
+        done = fell | timeout
+        for name, value in parts.items():
+            self.ep_sums.setdefault(name, np.zeros(self.num_envs))
+            self.ep_sums[name] += value
+        self.last_info = StepInfo(ex["lin_b"], ex["ang_b"], height, pitch, self.cmd.copy(), fell)
+
+        # Command resampling and pushes.
+        self.cmd_timer -= self.dt
+        resample = np.nonzero(self.cmd_timer <= 0)[0]
+        self._sample_commands(resample)
+        self.push_timer -= self.dt
+        push = np.nonzero(self.push_timer <= 0)[0]
+        if len(push) and rnd.push_velocity > 0:
+            self.state[push, self.qvel_adr : self.qvel_adr + 2] += self.rng.uniform(
+                -rnd.push_velocity, rnd.push_velocity, (len(push), 2)
+            )
+            self.push_timer[push] = self.rng.uniform(*rnd.push_interval_s, len(push))
+
+        log: dict[str, float] = {}
+        done_ids = np.nonzero(done)[0]
+        if len(done_ids):
+            for name, sums in self.ep_sums.items():
+                log[f"/reward/{name}"] = float(np.mean(sums[done_ids]) / cfg.episode_s)
+                sums[done_ids] = 0.0
+            log["/episode/fall_rate"] = float(np.mean(fell[done_ids]))
+            if self.terrain is not None:
+                self._update_levels(done_ids, fell)
+                log["/terrain/level_mean"] = float(self.level.mean())
+            self._reset(done_ids)
+            frame_new, _ = self._frame()
+            frame[done_ids] = frame_new[done_ids]
+        self.history.push(frame)
+        if len(done_ids):
+            self.history.reset(done_ids, frame[done_ids])
+        self._obs = self._make_obs(frame, contact)
+        extras = {"time_outs": torch.from_numpy(timeout & ~fell), "log": log}
+        return (self._obs, torch.from_numpy(reward), torch.from_numpy(done), extras)
+
+    def _update_levels(self, ids: np.ndarray, fell: np.ndarray) -> None:
+        assert self.terrain is not None
+        walked = np.linalg.norm(self.qpos[ids, :2] - self.origin[ids], axis=1)
+        up = (walked > self.cfg.terrain.tile_size * 0.5) & ~fell[ids]
+        down = fell[ids]
+        self.level[ids] = np.clip(
+            self.level[ids] + up.astype(int) - down.astype(int), 0, self.cfg.terrain.rows - 1
+        )
+
+    def config_dict(self) -> dict[str, Any]:
+        return to_dict(self.cfg)

@@ -1,0 +1,187 @@
+"""`binwalker eval locomotion`: the shipped policy in the deployment simulation (sim-to-sim).
+
+The deployed robot (full cabinet mechanism, elliptic cones, 500 Hz physics, policy at 50 Hz),
+not the training model. Each episode: random arm pose inside the limits and clear of the
+robot, cabinet loaded with litter, random commands over vx, vy, wz, height and pitch (the
+training ranges) held 5-10 s, optional pushes. Tracking RMSE is measured in steady state:
+samples within `settle_s` after a command change are left out (`rmse_all` keeps them).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from binwalker.locomotion.interface import BaseCommand
+from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
+from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
+from binwalker.robot import constants as C
+from binwalker.robot.index import RobotIndex
+from binwalker.world.litter import add_litter
+from binwalker.world.scene import Scene, SceneConfig, build_scene
+from binwalker.world.terrain import RoughTerrainConfig
+
+LOAD = ("bottle_500ml", "bottle_500ml", "can_330ml", "bottle_500ml_crushed")
+
+
+@dataclass
+class EvalConfig:
+    terrain: str = "flat"
+    episodes: int = 50
+    episode_s: float = 20.0
+    push: float = 0.0  # [m/s] magnitude of horizontal velocity kicks, every 10 s from t = 5 s
+    settle_s: float = 1.0
+    fixed_vx: float | None = None  # rough-ground protocol: walk at this speed, random heading
+    seed: int = 0
+
+
+def _loaded_scene(cfg: EvalConfig) -> Scene:
+    rough = RoughTerrainConfig(size=30.0, bump_height=0.05, slope=0.3, step_height=0.05)
+    return build_scene(SceneConfig(seed=cfg.seed, terrain=cfg.terrain, station=None, rough=rough))
+
+
+def _add_cabinet_load(scene: Scene) -> Scene:
+    """Rebuild the scene with litter items that start above the cabinet and drop in."""
+    spec = scene.spec
+    for k, kind in enumerate(LOAD):
+        add_litter(
+            spec,
+            kind,
+            f"load{k}_{kind}",
+            -0.05 + 0.05 * (k % 2),
+            -0.06 + 0.04 * k,
+            0.3 * k,
+            ground_z=0.55 + 0.08 * k,
+        )
+    model = spec.compile()
+    return Scene(
+        scene.cfg, spec, model, scene.litter_names, scene.heightfield, RobotIndex.from_model(model)
+    )
+
+
+def _random_arm(
+    model: mujoco.MjModel, data: mujoco.MjData, idx: RobotIndex, rng: np.random.Generator
+) -> np.ndarray:
+    """Uniform inside the limits, rejecting poses that touch the robot or come near the ground."""
+    first = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, C.ARM_BODY_NAMES[1])
+    last = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, C.GRIPPER_BODY)
+    tool = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, C.TOOL_SITE)
+    q_saved = data.qpos.copy()
+    q = C.ARM_REST_Q
+    for _ in range(200):
+        q = rng.uniform(C.ARM_Q_LOWER, C.ARM_Q_UPPER)
+        data.qpos[idx.arm_qpos] = q
+        mujoco.mj_forward(model, data)
+        if data.site_xpos[tool, 2] - data.qpos[idx.base_qpos[2]] < -0.1:
+            continue
+        bodies = model.geom_bodyid[
+            [data.contact[i].geom1 for i in range(data.ncon)]
+            + [data.contact[i].geom2 for i in range(data.ncon)]
+        ]
+        if not np.any((bodies >= first) & (bodies <= last)):
+            break  # no contact involves the arm
+    data.qpos[:] = q_saved
+    return q
+
+
+def _sample_command(rng: np.random.Generator, cfg: EvalConfig, train_cfg: Any) -> BaseCommand:
+    c = train_cfg.commands
+    if cfg.fixed_vx is not None:
+        return BaseCommand(cfg.fixed_vx, 0.0, 0.0, 0.0, 0.0)
+    vx, vy, wz = rng.uniform(*c.vx), rng.uniform(*c.vy), rng.uniform(*c.wz)
+    if rng.random() < c.standing_fraction:
+        vx = vy = wz = 0.0
+    return BaseCommand(vx, vy, wz, rng.uniform(*c.height), rng.uniform(*c.pitch))
+
+
+def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str, Any]:
+    t_wall = time.perf_counter()
+    rng = np.random.default_rng(cfg.seed)
+    scene = _add_cabinet_load(_loaded_scene(cfg))
+    model, idx = scene.model, scene.index
+    data = mujoco.MjData(model)
+    policy = LocomotionPolicy(model, idx, policy_dir)
+    decim = int(round(policy.control_dt / model.opt.timestep))
+    n_ctrl = int(round(cfg.episode_s / policy.control_dt))
+    errs: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "wz", "height", "pitch")}
+    errs_all: dict[str, list[float]] = {k: [] for k in errs}
+    falls = 0
+    nominal = policy.cfg.nominal_height
+    for _ep in range(cfg.episodes):
+        scene.reset(data)
+        yaw0 = rng.uniform(-np.pi, np.pi)
+        data.qpos[idx.base_qpos[3:]] = (np.cos(yaw0 / 2), 0, 0, np.sin(yaw0 / 2))
+        q_arm = _random_arm(model, data, idx, rng)
+        data.qpos[idx.arm_qpos] = q_arm
+        data.ctrl[idx.arm_ctrl] = q_arm
+        mujoco.mj_forward(model, data)
+        policy.reset(data)
+        cmd = _sample_command(rng, cfg, policy.cfg)
+        policy.set_command(cmd)
+        next_change = rng.uniform(5.0, 10.0)
+        since_change = 0.0
+        next_push = 5.0
+        fell = False
+        for k in range(n_ctrl):
+            t = k * policy.control_dt
+            if t >= next_change:
+                cmd = _sample_command(rng, cfg, policy.cfg)
+                policy.set_command(cmd)
+                next_change += rng.uniform(5.0, 10.0)
+                since_change = 0.0
+            if cfg.push > 0 and t >= next_push:
+                ang = rng.uniform(-np.pi, np.pi)
+                data.qvel[idx.base_qvel[:2]] += cfg.push * np.array([np.cos(ang), np.sin(ang)])
+                next_push += 10.0
+            policy.update(data)
+            for _ in range(decim):
+                mujoco.mj_step(model, data)
+            since_change += policy.control_dt
+            qp = data.qpos[idx.base_qpos]
+            R = quat_to_mat(qp[None, 3:7])
+            roll, pitch, _ = roll_pitch_yaw(R)
+            height = qp[2] - scene.ground_height(qp[0], qp[1])
+            if abs(roll[0]) > 1.0 or height < 0.14 or not np.isfinite(qp).all():
+                fell = True
+                break
+            v_b = R[0].T @ data.qvel[idx.base_qvel[:3]]
+            w_b = data.qvel[idx.base_qvel[3:]]
+            e = {
+                "vx": v_b[0] - cmd.vx,
+                "vy": v_b[1] - cmd.vy,
+                "wz": w_b[2] - cmd.wz,
+                "height": height - (nominal + cmd.height),
+                "pitch": pitch[0] - cmd.pitch,
+            }
+            for key, val in e.items():
+                errs_all[key].append(float(val))
+                if since_change >= cfg.settle_s:
+                    errs[key].append(float(val))
+        falls += int(fell)
+
+    def rmse(d: dict[str, list[float]]) -> dict[str, float]:
+        return {
+            k: float(np.sqrt(np.mean(np.square(v)))) if v else float("nan") for k, v in d.items()
+        }
+
+    return {
+        "episodes": cfg.episodes,
+        "falls": falls,
+        "falls_per_episode": falls / cfg.episodes,
+        "rmse": rmse(errs),
+        "rmse_all": rmse(errs_all),
+        "terrain": cfg.terrain,
+        "push_m_s": cfg.push,
+        "episode_s": cfg.episode_s,
+        "physics_hz": round(1.0 / model.opt.timestep),
+        "policy_hz": round(1.0 / policy.control_dt),
+        "settle_s": cfg.settle_s,
+        "fixed_vx": cfg.fixed_vx,
+        "wall_time_s": time.perf_counter() - t_wall,
+        "policy_dir": str(policy_dir),
+    }

@@ -1,0 +1,91 @@
+"""`binwalker export`: a training checkpoint -> TorchScript + ONNX with the normaliser inside.
+
+Checkpoints are read with `torch.load(weights_only=True)` (tensors and plain containers only).
+The exported folder is what the package ships: `policy.onnx`, `policy.pt`, `config.yaml` (env
+config of the run, needed to rebuild observations) and `train_report.json` when present.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from binwalker.locomotion.observation import actor_obs_dim
+
+
+def load_actor(checkpoint: Path, run_config: dict[str, Any]) -> torch.nn.Module:
+    """Rebuild the rsl-rl actor from its config and load the checkpoint's weights."""
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    env = run_config["env"]
+    dim = actor_obs_dim(int(env["history"]))
+    actor_cfg = dict(run_config["ppo"]["actor"])
+    actor_cfg.pop("class_name")
+    obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
+    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    state = torch.load(checkpoint, map_location="cpu", weights_only=True)
+    if "actor_state_dict" not in state:
+        raise KeyError(f"{checkpoint} has no 'actor_state_dict': not an rsl-rl PPO checkpoint")
+    actor.load_state_dict(state["actor_state_dict"])
+    actor.eval()
+    return actor
+
+
+def export_policy(checkpoint: Path, run_dir: Path, out_dir: Path) -> dict[str, Any]:
+    """Write policy.onnx and policy.pt (normaliser included) plus the run config to `out_dir`."""
+    config_path = run_dir / "config.yaml"
+    if not config_path.is_file():
+        raise FileNotFoundError(f"{config_path} not found: export needs the run's config.yaml")
+    run_config = yaml.safe_load(config_path.read_text())
+    actor = load_actor(checkpoint, run_config)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    onnx_module = actor.as_onnx(verbose=False).to("cpu").eval()
+    dummy = onnx_module.get_dummy_inputs()
+    torch.onnx.export(
+        onnx_module,
+        dummy,
+        str(out_dir / "policy.onnx"),
+        export_params=True,
+        opset_version=18,
+        input_names=["obs"],
+        output_names=["actions"],
+        dynamic_axes={"obs": {0: "batch"}, "actions": {0: "batch"}},
+        dynamo=False,
+    )
+    jit_module = torch.jit.script(actor.as_jit().to("cpu").eval())
+    jit_module.save(str(out_dir / "policy.pt"))
+    shutil.copy(config_path, out_dir / "config.yaml")
+    report = run_dir / "train_report.json"
+    if report.is_file():
+        shutil.copy(report, out_dir / "train_report.json")
+    max_err = verify_onnx(out_dir, actor)
+    info = {
+        "checkpoint": str(checkpoint),
+        "out_dir": str(out_dir),
+        "onnx_vs_torch_max_abs_err": max_err,
+    }
+    (out_dir / "export.json").write_text(json.dumps(info, indent=2))
+    return info
+
+
+def verify_onnx(out_dir: Path, actor: torch.nn.Module, n: int = 64, seed: int = 0) -> float:
+    """Max |onnx - torch| over random observations (the export test asserts <= 1e-5)."""
+    import onnxruntime as ort
+
+    rng = np.random.default_rng(seed)
+    dim = actor.obs_dim
+    obs = rng.normal(0.0, 1.0, (n, dim)).astype(np.float32)
+    sess = ort.InferenceSession(str(out_dir / "policy.onnx"), providers=["CPUExecutionProvider"])
+    onnx_out = sess.run(["actions"], {"obs": obs})[0]
+    from tensordict import TensorDict
+
+    with torch.inference_mode():
+        torch_out = actor(TensorDict({"policy": torch.from_numpy(obs)}, batch_size=[n])).numpy()
+    return float(np.max(np.abs(onnx_out - torch_out)))

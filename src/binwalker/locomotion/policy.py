@@ -1,0 +1,106 @@
+"""The trained locomotion policy as a `LegController` for the deployed robot (500 Hz physics).
+
+Loads `policy.onnx` + `config.yaml` from a policy folder (default: the one shipped in the
+package, `binwalker/assets/locomotion/`), builds the same observations as the training env from
+one `MjData`, runs onnxruntime at 50 Hz and writes the 12 leg PD targets into `data.ctrl`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import yaml
+
+from binwalker.locomotion import gait
+from binwalker.locomotion.config import LocomotionEnvConfig, from_dict
+from binwalker.locomotion.interface import BaseCommand
+from binwalker.locomotion.observation import (
+    FrameHistory,
+    base_frame_quantities,
+    proprio_frame,
+)
+from binwalker.robot import constants as C
+from binwalker.robot.index import RobotIndex
+
+DEFAULT_POLICY_DIR = Path(__file__).resolve().parent.parent / "assets" / "locomotion"
+
+
+def shipped_policy_available(policy_dir: Path = DEFAULT_POLICY_DIR) -> bool:
+    return (policy_dir / "policy.onnx").is_file() and (policy_dir / "config.yaml").is_file()
+
+
+class LocomotionPolicy:
+    """LegController running the exported RL policy."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        idx: RobotIndex,
+        policy_dir: Path = DEFAULT_POLICY_DIR,
+        num_threads: int = 1,
+    ) -> None:
+        import onnxruntime as ort
+
+        onnx_path, cfg_path = policy_dir / "policy.onnx", policy_dir / "config.yaml"
+        if not onnx_path.is_file() or not cfg_path.is_file():
+            raise FileNotFoundError(
+                f"no policy in {policy_dir}: expected policy.onnx and config.yaml "
+                "(train with `binwalker train locomotion`, then `binwalker export`)"
+            )
+        self.cfg: LocomotionEnvConfig = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = num_threads
+        opts.inter_op_num_threads = 1
+        self.session = ort.InferenceSession(
+            str(onnx_path), opts, providers=["CPUExecutionProvider"]
+        )
+        self.model, self.idx = model, idx
+        self.control_dt = self.cfg.physics_dt * self.cfg.decimation
+        self.history = FrameHistory(1, self.cfg.history)
+        self.command = BaseCommand()
+        self.action = np.zeros((1, 12), np.float32)
+        self.t = 0.0
+        self._fresh = True
+
+    def reset(self, data: mujoco.MjData) -> None:
+        self.action[:] = 0.0
+        self.t = 0.0
+        self._fresh = True
+
+    def set_command(self, cmd: BaseCommand) -> None:
+        self.command = cmd
+
+    def _cmd_array(self) -> np.ndarray:
+        c = self.command
+        return np.array([[c.vx, c.vy, c.wz, c.height, c.pitch]], np.float32)
+
+    def observe(self, data: mujoco.MjData) -> np.ndarray:
+        """Actor observation (1, 5 * 58 + 6) from the simulator state, as in training."""
+        qp = data.qpos[None, self.idx.base_qpos]
+        qv = data.qvel[None, self.idx.base_qvel]
+        lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6])
+        cmd = self._cmd_array()
+        moving = gait.is_moving_command(cmd[:, :3], self.cfg.gait)
+        clock = gait.clock_features(gait.leg_phases(np.array([self.t]), self.cfg.gait), moving)
+        q_rel = data.qpos[None, self.idx.leg_qpos] - C.LEG_DEFAULT_Q
+        qd = data.qvel[None, self.idx.leg_qvel]
+        frame = proprio_frame(lin_b, ang_b, grav_b, cmd, q_rel, qd, self.action, clock)
+        if self._fresh:
+            self.history.reset(np.array([0]), frame)
+            self._fresh = False
+        else:
+            self.history.push(frame)
+        q_arm = data.qpos[None, self.idx.arm_qpos].astype(np.float32)
+        return np.concatenate([self.history.stacked(), q_arm], axis=1)
+
+    def update(self, data: mujoco.MjData) -> None:
+        obs = self.observe(data)
+        raw = self.session.run(["actions"], {"obs": obs})[0]
+        a = np.clip(raw, -self.cfg.action_clip, self.cfg.action_clip)
+        self.action = (
+            self.cfg.action_lowpass * a + (1.0 - self.cfg.action_lowpass) * self.action
+        ).astype(np.float32)
+        data.ctrl[self.idx.leg_ctrl] = C.LEG_DEFAULT_Q + self.cfg.action_scale * self.action[0]
+        self.t += self.control_dt

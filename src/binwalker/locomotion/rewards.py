@@ -1,0 +1,178 @@
+"""Reward terms of the paper's Table I (plus the authors' auxiliary terms), one function each.
+
+Every term takes a `RewardState` (batched arrays, N environments) and returns an (N,) array; the
+config lists the terms with their weights (see `config.default_reward_weights`). Sign
+convention: each function returns the expression of Table I as written (penalties negative);
+weights are positive scales. Frames: `_b` base frame, `_h` horizontal (yaw-only) frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class RewardState:
+    """Everything the reward terms read, for N environments.
+
+    lin_vel_b, ang_vel_b: (N, 3) [m/s], [rad/s]; cmd: (N, 5) = vx, vy, wz [m/s, rad/s], height
+    offset [m], pitch [rad]; height: base height above the terrain (N,) [m]; height_des (N,);
+    pitch, roll, terrain_pitch: (N,) [rad]; tau, qd, qdd: (N, 12) leg torques, joint velocities
+    and accelerations; q_des, q_des_prev, q_des_prev2: (N, 12) joint targets at k, k-1, k-2;
+    contact: (N, 4) measured foot contact in {0, 1}; contact_des: (N, 4) suggestion;
+    swing: (N, 4) 1 where the leg should swing; foot_height: (N, 4) foot height above the
+    terrain [m]; foot_height_des: (N, 4); feet_xy_h: (N, 4, 2) foot minus hip in the horizontal
+    frame [m]; feet_xy_ref: (4, 2) reference of that; undesired_contacts: (N,) count of base,
+    hip and thigh collisions.
+    """
+
+    lin_vel_b: np.ndarray
+    ang_vel_b: np.ndarray
+    cmd: np.ndarray
+    height: np.ndarray
+    height_des: np.ndarray
+    pitch: np.ndarray
+    roll: np.ndarray
+    terrain_pitch: np.ndarray
+    tau: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+    q_des: np.ndarray
+    q_des_prev: np.ndarray
+    q_des_prev2: np.ndarray
+    contact: np.ndarray
+    contact_des: np.ndarray
+    swing: np.ndarray
+    foot_height: np.ndarray
+    foot_height_des: np.ndarray
+    feet_xy_h: np.ndarray
+    feet_xy_ref: np.ndarray
+    undesired_contacts: np.ndarray
+
+
+def base_linear_velocity(s: RewardState) -> np.ndarray:
+    """exp(-|v_des - v|^2 / 0.25) on the planar velocity."""
+    err = np.sum((s.cmd[:, :2] - s.lin_vel_b[:, :2]) ** 2, axis=1)
+    return np.exp(-err / 0.25)
+
+
+def base_angular_velocity(s: RewardState) -> np.ndarray:
+    """-(w_des - w)^2 with w_des = (0, 0, wz_cmd): yaw-rate error and roll/pitch rates."""
+    w_des = np.zeros_like(s.ang_vel_b)
+    w_des[:, 2] = s.cmd[:, 2]
+    return -np.sum((w_des - s.ang_vel_b) ** 2, axis=1)
+
+
+def yaw_rate_tracking(s: RewardState) -> np.ndarray:
+    """exp(-(wz_des - wz)^2 / 0.25): the authors' positive yaw-tracking term."""
+    return np.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.25)
+
+
+def vertical_velocity(s: RewardState) -> np.ndarray:
+    """-vz^2 (authors' term)."""
+    return -(s.lin_vel_b[:, 2] ** 2)
+
+
+def base_orientation(s: RewardState) -> np.ndarray:
+    """-(theta_terrain + theta_des - theta)^2 - roll^2."""
+    return -((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) - s.roll**2
+
+
+def base_height(s: RewardState) -> np.ndarray:
+    """exp(-(h_des - h)^2 / 0.01), h above the terrain."""
+    return np.exp(-((s.height_des - s.height) ** 2) / 0.01)
+
+
+def base_height_precise(s: RewardState) -> np.ndarray:
+    """exp(-(h_des - h)^2 / 0.0004): a sharper height term for centimetre tracking."""
+    return np.exp(-((s.height_des - s.height) ** 2) / 0.0004)
+
+
+def base_pitch_precise(s: RewardState) -> np.ndarray:
+    """exp(-(theta_terrain + theta_des - theta)^2 / 0.0025): sharper pitch tracking."""
+    return np.exp(-((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) / 0.0025)
+
+
+def joint_torques(s: RewardState) -> np.ndarray:
+    """-|tau|^2."""
+    return -np.sum(s.tau**2, axis=1)
+
+
+def joint_acceleration(s: RewardState) -> np.ndarray:
+    """-|qdd|^2."""
+    return -np.sum(s.qdd**2, axis=1)
+
+
+def joint_energy(s: RewardState) -> np.ndarray:
+    """-|qd . tau| summed over joints as absolute mechanical power."""
+    return -np.sum(np.abs(s.qd * s.tau), axis=1)
+
+
+def undesired_contact(s: RewardState) -> np.ndarray:
+    """-1 for each base, hip or thigh collision."""
+    return -s.undesired_contacts.astype(np.float64)
+
+
+def action_rate(s: RewardState) -> np.ndarray:
+    """-|q_des_k - q_des_{k-1}|^2."""
+    return -np.sum((s.q_des - s.q_des_prev) ** 2, axis=1)
+
+
+def action_smoothness(s: RewardState) -> np.ndarray:
+    """-|q_des_k - 2 q_des_{k-1} + q_des_{k-2}|^2 (second difference)."""
+    return -np.sum((s.q_des - 2.0 * s.q_des_prev + s.q_des_prev2) ** 2, axis=1)
+
+
+def feet_contact_suggestion(s: RewardState) -> np.ndarray:
+    """sum over feet of -|c_des - c|."""
+    return -np.sum(np.abs(s.contact_des - s.contact), axis=1)
+
+
+def feet_height_clearance(s: RewardState) -> np.ndarray:
+    """sum over swing feet of exp(-(p_des_z + h_terrain - p_z)^2 / 0.01), heights above terrain."""
+    err = (s.foot_height_des - s.foot_height) ** 2
+    return np.sum(np.exp(-err / 0.01) * s.swing, axis=1)
+
+
+def feet_to_hips(s: RewardState) -> np.ndarray:
+    """-sum over feet of |p_ref_xy - p_xy|^2 (foot minus hip, horizontal frame)."""
+    return -np.sum((s.feet_xy_ref[None] - s.feet_xy_h) ** 2, axis=(1, 2))
+
+
+REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
+    f.__name__: f
+    for f in (
+        base_linear_velocity,
+        base_angular_velocity,
+        yaw_rate_tracking,
+        vertical_velocity,
+        base_orientation,
+        base_height,
+        base_height_precise,
+        base_pitch_precise,
+        joint_torques,
+        joint_acceleration,
+        joint_energy,
+        undesired_contact,
+        action_rate,
+        action_smoothness,
+        feet_contact_suggestion,
+        feet_height_clearance,
+        feet_to_hips,
+    )
+}
+
+
+def compute_rewards(
+    s: RewardState, weights: dict[str, float], dt: float
+) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """Weighted sum of the listed terms times the policy step `dt` [s]; also each weighted term."""
+    unknown = set(weights) - set(REWARD_TERMS)
+    if unknown:
+        raise KeyError(f"unknown reward terms {sorted(unknown)}; known: {sorted(REWARD_TERMS)}")
+    parts = {name: (w * dt) * REWARD_TERMS[name](s) for name, w in weights.items() if w != 0.0}
+    total = np.sum(list(parts.values()), axis=0) if parts else np.zeros(len(s.height))
+    return total.astype(np.float32), parts

@@ -1,0 +1,111 @@
+"""`binwalker train locomotion`: PPO (rsl-rl-lib) on the batched CPU environment.
+
+A run folder holds `config.yaml` (env + PPO config, resolved), TensorBoard logs, checkpoints
+`model_<it>.pt` and `train_report.json`. `--resume RUN_DIR` continues from the newest checkpoint
+of that folder with its saved config.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+import yaml
+
+from binwalker.locomotion.config import (
+    LocomotionEnvConfig,
+    from_dict,
+    make_flat_cfg,
+    make_ppo_cfg,
+    make_rough_cfg,
+    to_dict,
+)
+
+
+def latest_checkpoint(run_dir: Path) -> Path | None:
+    ckpts = sorted(run_dir.glob("model_*.pt"), key=lambda p: int(re.findall(r"\d+", p.stem)[-1]))
+    return ckpts[-1] if ckpts else None
+
+
+def _load_run_config(run_dir: Path) -> tuple[LocomotionEnvConfig, dict[str, Any]]:
+    path = run_dir / "config.yaml"
+    if not path.is_file():
+        raise FileNotFoundError(
+            f"{path} not found: --resume needs a run folder made by `binwalker train locomotion`"
+        )
+    data = yaml.safe_load(path.read_text())
+    return from_dict(data["env"]), data["ppo"]
+
+
+def train(
+    run_dir: Path,
+    iterations: int,
+    terrain: str = "flat",
+    num_envs: int | None = None,
+    resume: bool = False,
+    seed: int = 0,
+    init_from: Path | None = None,
+) -> dict[str, Any]:
+    """Train for `iterations` PPO iterations; returns the training report."""
+    from rsl_rl.runners import OnPolicyRunner
+
+    from binwalker.locomotion.env import LocomotionEnv
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if resume:
+        env_cfg, ppo_cfg = _load_run_config(run_dir)
+    else:
+        if terrain not in ("flat", "rough"):
+            raise ValueError(f"terrain {terrain!r} unknown; expected 'flat' or 'rough'")
+        env_cfg = make_flat_cfg() if terrain == "flat" else make_rough_cfg()
+        ppo_cfg = make_ppo_cfg()
+        env_cfg.seed = seed
+        if num_envs is not None:
+            env_cfg.num_envs = num_envs
+        (run_dir / "config.yaml").write_text(
+            yaml.safe_dump({"env": to_dict(env_cfg), "ppo": ppo_cfg}, sort_keys=False)
+        )
+    torch.manual_seed(env_cfg.seed)
+    torch.set_num_threads(1)  # PPO on tiny MLPs: extra threads only spin against the physics
+    env = LocomotionEnv(env_cfg)
+    runner = OnPolicyRunner(
+        env, json.loads(json.dumps(ppo_cfg)), log_dir=str(run_dir), device="cpu"
+    )
+    start_it = 0
+    ckpt = latest_checkpoint(run_dir) if resume else init_from
+    if ckpt is not None:
+        runner.load(str(ckpt))  # our own checkpoint (optimizer state included)
+        start_it = runner.current_learning_iteration + 1
+        runner.current_learning_iteration = start_it
+    report_path = run_dir / "train_report.json"
+    previous = json.loads(report_path.read_text()) if (resume and report_path.is_file()) else {}
+    t0 = time.time()
+    runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=not resume)
+    wall = time.time() - t0
+    steps = iterations * ppo_cfg["num_steps_per_env"] * env_cfg.num_envs
+    report = {
+        "iterations_total": runner.current_learning_iteration + 1,
+        "env_steps_total": previous.get("env_steps_total", 0) + steps,
+        "wall_time_s_total": previous.get("wall_time_s_total", 0.0) + wall,
+        "env_steps_per_s_last_run": steps / wall,
+        "num_envs": env_cfg.num_envs,
+        "terrain": "rough" if env_cfg.terrain.enabled else "flat",
+        "physics_dt_s": env_cfg.physics_dt,
+        "decimation": env_cfg.decimation,
+        "machine": "2 CPU cores, no GPU",
+        "runs": [
+            *previous.get("runs", []),
+            {
+                "start_iteration": start_it,
+                "iterations": iterations,
+                "wall_time_s": wall,
+                "init_from": str(init_from or ""),
+            },
+        ],
+    }
+    report_path.write_text(json.dumps(report, indent=2))
+    return report

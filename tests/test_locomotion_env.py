@@ -1,0 +1,69 @@
+"""The batched environment: shapes, resets, no NaN; export to ONNX matches torch."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from binwalker.locomotion.config import make_flat_cfg, make_ppo_cfg, make_rough_cfg, to_dict
+from binwalker.locomotion.env import LocomotionEnv
+from binwalker.locomotion.observation import actor_obs_dim
+
+
+def _small(cfg):
+    cfg.num_envs = 8
+    cfg.randomization.num_model_variants = 2
+    return cfg
+
+
+@pytest.mark.parametrize("make", [make_flat_cfg, make_rough_cfg])
+def test_reset_and_step_shapes_without_nan(make) -> None:
+    env = LocomotionEnv(_small(make()))
+    obs = env.get_observations()
+    assert obs["policy"].shape == (8, actor_obs_dim(5))
+    assert obs["critic"].shape[0] == 8
+    torch.manual_seed(0)
+    for _ in range(30):
+        obs, rew, done, extras = env.step(torch.randn(8, 12))
+        assert rew.shape == (8,) and done.shape == (8,)
+        assert torch.isfinite(obs["policy"]).all() and torch.isfinite(rew).all()
+        assert "time_outs" in extras
+    assert env.last_info is not None
+
+
+def test_arm_held_at_the_pose_drawn_at_reset() -> None:
+    env = LocomotionEnv(_small(make_flat_cfg()))
+    arm0 = env.qpos[:, env.idx.arm_qpos].copy()
+    for _ in range(10):
+        env.step(torch.zeros(8, 12))
+    moved = np.abs(env.qpos[:, env.idx.arm_qpos] - arm0).max()
+    assert moved < 0.05
+    assert (arm0 >= -2.9).all() and (np.ptp(arm0, axis=0) > 0).all()  # drawn, not fixed
+
+
+def test_export_onnx_matches_torch(tmp_path: Path) -> None:
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    from binwalker.locomotion.export import export_policy
+
+    cfg = make_flat_cfg()
+    ppo = make_ppo_cfg()
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text(yaml.safe_dump({"env": to_dict(cfg), "ppo": ppo}))
+    actor_cfg = dict(ppo["actor"])
+    actor_cfg.pop("class_name")
+    dim = actor_obs_dim(cfg.history)
+    obs = TensorDict({"policy": torch.randn(256, dim) * 3 + 1}, batch_size=[256])
+    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    actor.update_normalization(obs)  # non-trivial normaliser statistics
+    torch.save({"actor_state_dict": actor.state_dict()}, run / "model_0.pt")
+    info = export_policy(run / "model_0.pt", run, tmp_path / "out")
+    assert info["onnx_vs_torch_max_abs_err"] <= 1e-5
+    assert (tmp_path / "out" / "policy.onnx").is_file()
+    assert (tmp_path / "out" / "policy.pt").is_file()

@@ -1,0 +1,729 @@
+"""The mission controller: runs the state machine of `state_machine.py` on simulated time.
+
+It knows the prior map (obstacles, station pose) and what perception reports; it never reads
+the litter's true poses. Each tick (50 Hz) it fills a `Facts` snapshot, lets the table pick a
+transition, runs the entered state's set-up (IK, a primitive, a path), and returns an
+`Actuation`: a base velocity + height/pitch command for the leg controller and joint targets for
+the arm and gripper PD.
+
+Phases that cannot run with the subsystems at hand (no manipulation module, a leg controller
+that cannot walk) are not faked: the affected items fail with that reason and the reason is
+listed in `notes`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from binwalker.locomotion.interface import BaseCommand
+from binwalker.mission.interfaces import (
+    ArmGoal,
+    ArmMotion,
+    CameraFrame,
+    GraspSolution,
+    ItemEstimate,
+    Manipulator,
+    Proprio,
+)
+from binwalker.mission.planner import (
+    Footprint,
+    OccupancyGrid,
+    Twist,
+    VelocityLimits,
+    astar,
+    build_grid,
+    follow_path,
+    wrap,
+)
+from binwalker.mission.state_machine import TERMINAL, Facts, State, next_state
+from binwalker.mission.teleop import Operator
+from binwalker.mission.tracks import Track, TrackStatus, update_tracks
+from binwalker.robot import constants as C
+from binwalker.runtime.loop import Actuation
+from binwalker.world.scene import Pose2D
+
+S = State
+WALK_STATES = frozenset({S.SEARCH, S.APPROACH, S.REPOSITION, S.WALK_TO_STATION})
+PERCEPTION_STATES = frozenset({S.SEARCH, S.APPROACH, S.REPOSITION, S.IK, S.RETREAT})
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """Tunable parameters. Lengths [m], times [s] of simulated time, angles [rad]."""
+
+    grasp_x: float = 0.65  # where the approach puts the item, base frame x
+    workspace_x: tuple[float, float] = (0.57, 0.75)  # grasp workspace on the ground, base x
+    workspace_y: float = 0.08  # |base y| of the item
+    settle_speed: float = 0.05  # base speed [m/s] below which the base counts as settled
+    settle_s: float = 0.5
+    detection_lost_s: float = 6.0
+    max_losses: int = 3
+    max_attempts: int = 3  # grasp attempts per item
+    max_repositions: int = 2  # IK failures answered by moving the base
+    min_hits: int = 2  # sightings before a track becomes a target
+    min_score: float = 0.5
+    track_gate_m: float = 0.3
+    station_offset: float = 0.50  # station centre to base centre, along base -y
+    station_tol: float = 0.08
+    station_yaw_tol: float = 0.08
+    inflation: float = 0.45  # robot radius + margin around obstacles on the map
+    station_inflation: float = 0.22  # around the station (the robot must stand next to it)
+    search_spacing: float = 1.4  # distance between the search route's rows
+    search_margin: float = 0.8  # search area: map bounding box grown by this
+    waypoint_tol: float = 0.35
+    stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
+    reserve_s: float = 40.0  # keep this much time for walking to the station and unloading
+    station_speed: float = 0.3  # [m/s] used to estimate the walk time to the station
+    look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
+    fall_tilt: float = 0.9  # base tilt from vertical that counts as fallen
+    fall_height: float = 0.17  # base height above ground that counts as fallen
+    limits: VelocityLimits = field(default_factory=VelocityLimits)
+
+
+@dataclass(frozen=True)
+class MapInfo:
+    """The robot's prior map: footprints of obstacles (and station), station pose, bounds."""
+
+    footprints: tuple[Footprint, ...]
+    station: Pose2D | None
+    bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax [m]
+
+
+@dataclass(frozen=True)
+class TransitionRecord:
+    t: float
+    source: str
+    target: str
+    guard: str
+    note: str
+    target_id: int | None
+
+
+class MissionController:
+    """Litter collection and unloading. Use as the runtime loop's `Brain`."""
+
+    def __init__(
+        self,
+        world: MapInfo,
+        manipulator: Manipulator | None,
+        *,
+        time_limit_s: float,
+        can_walk: bool,
+        walk_reason: str = "",
+        manipulation_reason: str = "",
+        can_stand_up: bool = False,
+        operator: Operator | None = None,
+        cfg: MissionConfig | None = None,
+    ) -> None:
+        self.cfg = cfg or MissionConfig()
+        self.world = world
+        self.manip = manipulator
+        self.time_limit_s = time_limit_s
+        self.can_walk, self.walk_reason = can_walk, walk_reason or "leg controller cannot walk"
+        self.manipulation_reason = manipulation_reason or "no manipulation module"
+        self.can_stand_up = can_stand_up
+        self.operator = operator
+        self.state = S.SEARCH
+        self.t_state = 0.0
+        self.tracks: list[Track] = []
+        self.target: Track | None = None
+        self.history: list[TransitionRecord] = []
+        self.notes: list[str] = []
+        self.abort_reason: str | None = None
+        self.goal = ArmGoal(C.ARM_REST_Q.copy())  # last commanded arm goal
+        self.gripper = C.GRIPPER_Q_CLOSED
+        self.motion: ArmMotion | None = None
+        self.motion_t0 = 0.0
+        self.ik: GraspSolution | None = None
+        self.ik_ran = False
+        self.carrying: list[Track] = []
+        self.unloaded_tracks: list[Track] = []
+        self.unload_count = 0
+        self._standoff = self.cfg.grasp_x
+        self._path: list[tuple[float, float]] | None = None
+        self._path_goal: tuple[float, float, float | None] | None = None
+        self._best_dist = math.inf
+        self._t_best = 0.0
+        self._blocked: str | None = None
+        self._prev: Proprio | None = None
+        self._speed = 0.0
+        self._t_slow = 0.0
+        self._fallen = False
+        self.fall_count = 0
+        self._dropped = False
+        self._holding = False
+        prints = list(world.footprints)
+        self.grid: OccupancyGrid = build_grid(prints, world.bounds, inflation=self.cfg.inflation)
+        station_prints = [p for p in prints if not self._is_station(p)]
+        grid = build_grid(station_prints, world.bounds, inflation=self.cfg.inflation)
+        if world.station is not None:
+            st = next(p for p in prints if self._is_station(p))
+            near = build_grid([st], world.bounds, inflation=self.cfg.station_inflation)
+            grid.occupied |= near.occupied
+        self.station_grid = grid
+        self.route = self._search_route()
+        self._route_k = 0
+        if not can_walk:
+            self.notes.append(f"{self.walk_reason}: walking phases cannot run")
+        if manipulator is None:
+            self.notes.append(f"{self.manipulation_reason}: grasping and unloading cannot run")
+
+    # --- Brain protocol -------------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        return self.state in TERMINAL
+
+    @property
+    def wants_perception(self) -> bool:
+        return self.state in PERCEPTION_STATES
+
+    def on_detections(
+        self, proprio: Proprio, frame: CameraFrame, detections: list[ItemEstimate]
+    ) -> None:
+        """Perception's output for a frame captured at `proprio.t` (base pose at capture)."""
+        obs = []
+        for d in detections:
+            if d.score < self.cfg.min_score:
+                continue
+            p = proprio.base_to_world(d.p_base)
+            axis = None if d.axis_base is None else proprio.R_world_base @ d.axis_base
+            obs.append((d.kind, p, axis))
+        update_tracks(self.tracks, proprio.t, obs, gate_m=self.cfg.track_gate_m)
+
+    def tick(self, proprio: Proprio) -> Actuation:
+        self._update_body(proprio)
+        for _ in range(4):  # allow a few immediate transitions in one tick
+            tr = next_state(self.state, self._facts(proprio))
+            if tr is None:
+                break
+            self._enter(tr.target, proprio, tr.guard, tr.note)
+            if self.finished:
+                break
+        return self._act(proprio)
+
+    # --- facts ----------------------------------------------------------------------------
+    def _facts(self, pr: Proprio) -> Facts:
+        cfg, st = self.cfg, self.state
+        target_visible = self.target is not None and (
+            pr.t - self.target.last_seen <= cfg.detection_lost_s
+        )
+        motion_done = self.motion is not None and pr.t - self.motion_t0 >= self.motion.duration
+        time_up = pr.t >= self.time_limit_s
+        exhausted = self._search_exhausted(pr)
+        unload_wanted = exhausted or self._time_to_unload(pr)
+        if self.operator is not None and self.operator.unload_requested(pr.t):
+            unload_wanted = True
+        return Facts(
+            has_target=self._pick_target(pr) is not None
+            if st == S.SEARCH
+            else (self.target is not None),
+            target_visible=target_visible,
+            in_workspace=st in (S.APPROACH, S.REPOSITION) and self._in_workspace(pr),
+            ik_ok=st == S.IK and self.ik is not None and self.ik.ok,
+            ik_failed=st == S.IK and self.ik_ran and (self.ik is None or not self.ik.ok),
+            reposition_left=(
+                cfg.max_repositions - self.target.repositions if self.target is not None else 0
+            ),
+            motion_done=motion_done,
+            holding=self._holding,
+            attempts_left=(
+                cfg.max_attempts - self.target.attempts if self.target is not None else 0
+            ),
+            at_station=st == S.WALK_TO_STATION and self._at_station(pr),
+            unload_wanted=unload_wanted,
+            carrying=bool(self.carrying),
+            search_exhausted=exhausted,
+            has_station=self.world.station is not None,
+            fallen=self._fallen,
+            can_stand_up=self.can_stand_up,
+            stood_up=False,
+            time_up=time_up,
+            walk_blocked=self._blocked is not None,
+        )
+
+    def _update_body(self, pr: Proprio) -> None:
+        if self._prev is not None and pr.t > self._prev.t:
+            v = np.linalg.norm(pr.p_world[:2] - self._prev.p_world[:2]) / (pr.t - self._prev.t)
+            self._speed = 0.7 * self._speed + 0.3 * float(v)
+        if self._speed > self.cfg.settle_speed:
+            self._t_slow = pr.t
+        self._prev = pr
+        height = pr.p_world[2] - pr.ground_z
+        fallen = pr.tilt > self.cfg.fall_tilt or height < self.cfg.fall_height
+        if fallen and not self._fallen:
+            self.fall_count += 1
+        self._fallen = fallen
+        if self.state in (S.VERIFY, S.LITTER_LOADING) and self.manip is not None:
+            self._holding = self.manip.holding(pr.q_gripper)
+        # walking progress (stall detection)
+        if self.state in WALK_STATES and self._path_goal is not None and self.operator is None:
+            gx, gy, _ = self._path_goal
+            d = math.hypot(gx - pr.p_world[0], gy - pr.p_world[1])
+            if d < self._best_dist - 0.05:
+                self._best_dist, self._t_best = d, pr.t
+            elif pr.t - self._t_best > self.cfg.stall_s:
+                self._blocked = f"no progress toward the goal for {self.cfg.stall_s:.0f} s"
+
+    def _search_exhausted(self, pr: Proprio) -> bool:
+        if self.operator is not None:
+            return self.operator.finished(pr.t)
+        if not self.can_walk:
+            return pr.t >= self.cfg.look_s
+        return self._route_k >= len(self.route)
+
+    def _time_to_unload(self, pr: Proprio) -> bool:
+        if self.world.station is None or not self.carrying:
+            return False
+        st = self.world.station
+        d = math.hypot(st.x - pr.p_world[0], st.y - pr.p_world[1])
+        need = d / self.cfg.station_speed + self.cfg.reserve_s
+        return pr.t + need >= self.time_limit_s
+
+    def _pick_target(self, pr: Proprio) -> Track | None:
+        best, best_d = None, math.inf
+        for tr in self.tracks:
+            if tr.status != TrackStatus.PENDING or tr.hits < self.cfg.min_hits:
+                continue
+            if pr.t - tr.last_seen > self.cfg.detection_lost_s * 4:
+                continue
+            d = float(np.linalg.norm(tr.p_world[:2] - pr.p_world[:2]))
+            if d < best_d:
+                best, best_d = tr, d
+        return best
+
+    def _target_base(self, pr: Proprio) -> np.ndarray:
+        assert self.target is not None
+        return pr.world_to_base(self.target.p_world)
+
+    def _in_workspace(self, pr: Proprio) -> bool:
+        if self.target is None:
+            return False
+        p = self._target_base(pr)
+        lo, hi = self.cfg.workspace_x
+        settled = pr.t - self._t_slow >= self.cfg.settle_s
+        return lo <= p[0] <= hi and abs(p[1]) <= self.cfg.workspace_y and settled
+
+    def station_pose(self) -> Pose2D | None:
+        """Unloading pose: beside the station with it on the robot's right (-y), where the
+        cabinet's door drops the litter; the free one of the two sides nearest the robot."""
+        st = self.world.station
+        if st is None:
+            return None
+        best = None
+        for yaw in (st.yaw, st.yaw + math.pi, st.yaw + math.pi / 2, st.yaw - math.pi / 2):
+            half = _half_along_y(st, yaw)
+            d = half + (self.cfg.station_offset - 0.30)
+            x, y = st.x - d * math.sin(yaw), st.y + d * math.cos(yaw)
+            if self.station_grid.is_free(x, y):
+                cand = Pose2D(x, y, wrap(yaw))
+                if best is None:
+                    best = cand
+        return best
+
+    def _at_station(self, pr: Proprio) -> bool:
+        pose = self.station_pose()
+        if pose is None:
+            return False
+        d = math.hypot(pose.x - pr.p_world[0], pose.y - pr.p_world[1])
+        settled = pr.t - self._t_slow >= self.cfg.settle_s
+        return (
+            d <= self.cfg.station_tol
+            and abs(wrap(pose.yaw - pr.yaw)) <= self.cfg.station_yaw_tol
+            and settled
+        )
+
+    # --- state entry -----------------------------------------------------------------------
+    def _record(self, pr: Proprio, new: State, guard: str, note: str) -> None:
+        self.history.append(
+            TransitionRecord(
+                pr.t,
+                self.state.value,
+                new.value,
+                guard,
+                note,
+                None if self.target is None else self.target.id,
+            )
+        )
+
+    def _fail_target(self, reason: str) -> None:
+        if self.target is not None:
+            self.target.status = TrackStatus.FAILED
+            self.target.failure = reason
+            self.target.events.append(reason)
+        self.target = None
+
+    def _release_target(self, reason: str) -> None:
+        """Give the target back to the search (it may be chosen again)."""
+        if self.target is not None:
+            self.target.status = TrackStatus.PENDING
+            self.target.events.append(reason)
+        self.target = None
+
+    def _enter(self, new: State, pr: Proprio, guard: str, note: str) -> None:
+        old = self.state
+        self._record(pr, new, guard, note)
+        self.state, self.t_state = new, pr.t
+        self.motion = None
+        self._blocked = None
+        # leaving a state: bookkeeping on the target
+        if old == S.APPROACH and new == S.SEARCH and self.target is not None:
+            if guard == "detection_lost":
+                self.target.losses += 1
+                if self.target.losses >= self.cfg.max_losses:
+                    self._fail_target("detection lost")
+                else:
+                    self._release_target("detection lost")
+            else:
+                self._fail_target(self._last_block or "walk blocked")
+        if old == S.REPOSITION and new == S.SEARCH and self.target is not None:
+            self._fail_target(
+                "detection lost" if guard == "detection_lost" else "cannot reposition the base"
+            )
+        if old == S.IK and new == S.SEARCH:
+            self._fail_target(f"IK infeasible: {self.ik.reason if self.ik else 'no IK'}")
+        if old == S.VERIFY and new == S.REST_POSE:
+            self._fail_target(f"missed grasp {self.cfg.max_attempts} times")
+        if old == S.LITTER_LOADING and new == S.REST_POSE:
+            if self.target is not None:
+                self.target.failure = "item dropped"
+                if self.target.attempts < self.cfg.max_attempts:
+                    self._release_target("item dropped")
+                else:
+                    self._fail_target("item dropped")
+        if old == S.OPEN_GRIPPER and self.target is not None:
+            self.target.status = TrackStatus.LOADED
+            self.target.failure = None
+            self.carrying.append(self.target)
+            self.target = None
+        if new in TERMINAL:
+            if new == S.ABORTED:
+                self.abort_reason = (
+                    note if guard != "walk_blocked" else (f"{note}: {self._last_block}")
+                )
+            self._fail_open_tracks(self.abort_reason or "mission ended")
+            return
+        getattr(self, f"_enter_{new.name.lower()}")(pr)
+
+    _last_block: str | None = None
+
+    def _fail_open_tracks(self, reason: str) -> None:
+        if self.target is not None:
+            self._fail_target(reason)
+        for tr in self.tracks:
+            if tr.status == TrackStatus.PENDING:
+                tr.status = TrackStatus.FAILED
+                tr.failure = tr.failure or f"not handled: {reason}"
+
+    def _start_motion(self, motion: ArmMotion, pr: Proprio) -> None:
+        self.motion, self.motion_t0 = motion, pr.t
+
+    def _block(self, reason: str) -> None:
+        self._blocked = reason
+        self._last_block = reason
+
+    def _enter_search(self, pr: Proprio) -> None:
+        self.target = None
+        self._set_goal(None)
+
+    def _enter_approach(self, pr: Proprio) -> None:
+        if self.target is None:
+            self.target = self._pick_target(pr)
+        assert self.target is not None
+        self.target.status = TrackStatus.ACTIVE
+        if self.target.t_targeted is None:
+            self.target.t_targeted = pr.t
+        self._standoff = self.cfg.grasp_x
+        self._plan_approach(pr)
+
+    def _plan_approach(self, pr: Proprio) -> None:
+        assert self.target is not None
+        if self._in_workspace_geometry(pr):
+            self._set_goal(None)
+            return
+        if not self.can_walk:
+            self._block(self.walk_reason)
+            return
+        if self.operator is not None:
+            return
+        goal = self._approach_goal(pr)
+        if goal is None:
+            self._block("no free pose to grasp the item from (map)")
+            return
+        self._set_goal(goal)
+
+    def _in_workspace_geometry(self, pr: Proprio) -> bool:
+        p = self._target_base(pr)
+        lo, hi = self.cfg.workspace_x
+        return lo <= p[0] <= hi and abs(p[1]) <= self.cfg.workspace_y
+
+    def _approach_goal(self, pr: Proprio) -> tuple[float, float, float] | None:
+        """A free base pose facing the item with the item `standoff` ahead; the direction
+        closest to the current bearing first."""
+        assert self.target is not None
+        tx, ty = float(self.target.p_world[0]), float(self.target.p_world[1])
+        bearing = math.atan2(ty - pr.p_world[1], tx - pr.p_world[0])
+        for k in sorted(range(16), key=lambda k: abs(wrap(k * math.pi / 8 - bearing))):
+            h = k * math.pi / 8
+            x, y = tx - self._standoff * math.cos(h), ty - self._standoff * math.sin(h)
+            if self.grid.is_free(x, y):
+                return (x, y, wrap(h))
+        return None
+
+    def _set_goal(self, goal: tuple[float, float, float | None] | None) -> None:
+        self._path_goal = goal
+        self._path = None
+        self._best_dist, self._t_best = math.inf, self._prev.t if self._prev else 0.0
+
+    def _enter_ik(self, pr: Proprio) -> None:
+        self.ik_ran = True
+        if self.manip is None:
+            self.ik = GraspSolution(False, self.manipulation_reason)
+            return
+        assert self.target is not None
+        p_base = self._target_base(pr)
+        axis = (
+            None if self.target.axis_world is None else pr.R_world_base.T @ self.target.axis_world
+        )
+        item = ItemEstimate(self.target.kind, p_base, axis, 1.0)
+        self.ik = self.manip.plan_grasp(item, pr.q_arm)
+
+    def _enter_reposition(self, pr: Proprio) -> None:
+        assert self.target is not None
+        self.target.repositions += 1
+        # alternate closer / farther around the nominal stand-off
+        k = self.target.repositions
+        self._standoff = self.cfg.grasp_x + (-0.06 if k % 2 else 0.06)
+        lo, hi = self.cfg.workspace_x
+        self._standoff = float(np.clip(self._standoff, lo + 0.01, hi - 0.01))
+        if not self.can_walk:
+            self._block(self.walk_reason)
+            return
+        goal = self._approach_goal(pr)
+        if goal is None:
+            self._block("no free pose to reposition to")
+            return
+        self._set_goal(goal)
+
+    def _enter_pre_grasp(self, pr: Proprio) -> None:
+        assert self.manip is not None and self.ik is not None and self.ik.pre_grasp is not None
+        self._start_motion(
+            self.manip.move(self.goal, self.ik.pre_grasp, C.GRIPPER_Q_OPEN, "pre-grasp"), pr
+        )
+
+    def _enter_grasp(self, pr: Proprio) -> None:
+        assert self.manip is not None and self.ik is not None and self.ik.grasp is not None
+        assert self.target is not None
+        self.target.attempts += 1
+        descend = self.manip.move(self.goal, self.ik.grasp, C.GRIPPER_Q_OPEN, "descend")
+        close = self.manip.primitive("close-gripper", self.ik.grasp, C.GRIPPER_Q_OPEN)
+        self._start_motion(sequence("grasp", [descend, close]), pr)
+
+    def _enter_verify(self, pr: Proprio) -> None:
+        assert self.manip is not None and self.ik is not None
+        lift = self.ik.lift or self.ik.pre_grasp
+        assert lift is not None
+        self._start_motion(self.manip.move(self.goal, lift, C.GRIPPER_Q_CLOSED, "lift"), pr)
+
+    def _enter_retreat(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(self.manip.primitive("rest-pose", self.goal, C.GRIPPER_Q_CLOSED), pr)
+        self.ik, self.ik_ran = None, False
+
+    def _enter_litter_loading(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(
+            self.manip.primitive("litter-loading", self.goal, C.GRIPPER_Q_CLOSED), pr
+        )
+
+    def _enter_open_gripper(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(self.manip.primitive("open-gripper", self.goal, self.gripper), pr)
+
+    def _enter_rest_pose(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self.ik, self.ik_ran = None, False
+        self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
+
+    def _enter_walk_to_station(self, pr: Proprio) -> None:
+        pose = self.station_pose()
+        if pose is None:
+            self._block("no free unloading pose beside the station (map)")
+            return
+        if self.operator is not None:
+            return
+        if not self.can_walk:
+            self._block(self.walk_reason)
+            return
+        self._set_goal((pose.x, pose.y, pose.yaw))
+
+    def _enter_box_reaching(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(self.manip.primitive("box-reaching", self.goal, C.GRIPPER_Q_OPEN), pr)
+
+    def _enter_close_gripper(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(self.manip.primitive("close-gripper", self.goal, self.gripper), pr)
+
+    def _enter_box_opening(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(self.manip.primitive("box-opening", self.goal, self.gripper), pr)
+
+    def _enter_release(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        self._start_motion(self.manip.primitive("release", self.goal, self.gripper), pr)
+
+    def _enter_unload_rest_pose(self, pr: Proprio) -> None:
+        assert self.manip is not None
+        for tr in self.carrying:
+            tr.status = TrackStatus.UNLOADED
+        self.unloaded_tracks.extend(self.carrying)
+        self.carrying = []
+        self.unload_count += 1
+        self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
+
+    def _enter_stand_up(self, pr: Proprio) -> None:  # only reachable with can_stand_up
+        pass
+
+    # --- actuation -------------------------------------------------------------------------
+    def _act(self, pr: Proprio) -> Actuation:
+        twist = Twist()
+        if self.motion is not None:
+            q, g, h, p = self.motion.sample(min(pr.t - self.motion_t0, self.motion.duration))
+            self.goal, self.gripper = ArmGoal(np.asarray(q, float), float(h), float(p)), float(g)
+        if self.state in WALK_STATES:
+            twist = self._walk(pr)
+        cmd = BaseCommand(
+            vx=twist.vx, vy=twist.vy, wz=twist.wz, height=self.goal.height, pitch=self.goal.pitch
+        )
+        return Actuation(cmd, self.goal.q_arm.copy(), self.gripper)
+
+    def _walk(self, pr: Proprio) -> Twist:
+        if self.operator is not None:
+            return self.operator.command(pr.t)
+        if not self.can_walk or self._blocked is not None:
+            return Twist()
+        pose = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
+        if self.state == S.SEARCH:
+            return self._walk_search(pr, pose)
+        if self.state in (S.APPROACH, S.REPOSITION):
+            return self._walk_approach(pr, pose)
+        return self._follow(pose, self.station_grid)
+
+    def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
+        while self._route_k < len(self.route):
+            wx, wy = self.route[self._route_k]
+            if math.hypot(wx - pose.x, wy - pose.y) < self.cfg.waypoint_tol:
+                self._route_k += 1
+                self._set_goal(None)
+                continue
+            if self._path_goal is None:
+                self._set_goal((wx, wy, None))
+            twist = self._follow(pose, self.grid, final_tol=self.cfg.waypoint_tol)
+            if self._blocked is not None:  # waypoint unreachable: skip it
+                self._blocked = None
+                self._route_k += 1
+                self._set_goal(None)
+                continue
+            return twist
+        return Twist()
+
+    def _walk_approach(self, pr: Proprio, pose: Pose2D) -> Twist:
+        assert self.target is not None
+        p = self._target_base(pr)
+        dist = math.hypot(p[0], p[1])
+        lim = self.cfg.limits
+        if dist < self._standoff + 0.45:
+            # close: servo the item's estimate to (standoff, 0) in the base frame
+            ex, ey = p[0] - self._standoff, p[1]
+            e_yaw = math.atan2(p[1], max(p[0], 0.2))
+            vx = float(np.clip(0.8 * ex, -lim.vx, lim.vx))
+            vy = float(np.clip(0.8 * ey, -lim.vy, lim.vy))
+            wz = float(np.clip(1.2 * e_yaw, -lim.wz, lim.wz))
+            if abs(ex) < 0.02 and abs(ey) < 0.02:
+                return Twist()
+            return Twist(vx, vy, wz)
+        if self._path_goal is None:
+            goal = self._approach_goal(pr)
+            if goal is None:
+                self._block("no free pose to grasp the item from (map)")
+                return Twist()
+            self._set_goal(goal)
+        return self._follow(pose, self.grid)
+
+    def _follow(self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.05) -> Twist:
+        if self._path_goal is None:
+            return Twist()
+        gx, gy, gyaw = self._path_goal
+        if self._path is None:
+            path = astar(grid, (pose.x, pose.y), (gx, gy))
+            if path is None:
+                self._block("no path on the map")
+                return Twist()
+            self._path = path
+        twist, _ = follow_path(
+            pose, self._path, gyaw, self.cfg.limits, goal_tol=min(final_tol, self.cfg.station_tol)
+        )
+        return twist
+
+    def _search_route(self) -> list[tuple[float, float]]:
+        """Boustrophedon rows over the search area (map bounds shrunk to free space)."""
+        xmin, xmax, ymin, ymax = self.world.bounds
+        m = 0.6
+        xs = np.arange(xmin + m, xmax - m + 1e-9, 0.7)
+        ys = np.arange(ymin + m, ymax - m + 1e-9, self.cfg.search_spacing)
+        route: list[tuple[float, float]] = []
+        for r, y in enumerate(ys):
+            row = [(float(x), float(y)) for x in (xs if r % 2 == 0 else xs[::-1])]
+            route.extend(p for p in row if self.grid.is_free(*p))
+        return _sparsify(route, 1.2)
+
+    def _is_station(self, fp: Footprint) -> bool:
+        st = self.world.station
+        return st is not None and abs(fp.x - st.x) < 1e-9 and abs(fp.y - st.y) < 1e-9
+
+
+def _half_along_y(st: Pose2D, yaw: float) -> float:
+    """Half extent of the station's footprint along the robot's y axis for robot heading yaw."""
+    from binwalker.world.scene import STATION_SIZE
+
+    rel = wrap(yaw - st.yaw)
+    along_x = abs(math.cos(rel)) < 0.5  # robot y is along station x
+    return STATION_SIZE[0] / 2 if along_x else STATION_SIZE[1] / 2
+
+
+def _sparsify(route: list[tuple[float, float]], spacing: float) -> list[tuple[float, float]]:
+    out: list[tuple[float, float]] = []
+    for p in route:
+        if not out or math.hypot(p[0] - out[-1][0], p[1] - out[-1][1]) >= spacing:
+            out.append(p)
+    return out
+
+
+def sequence(name: str, motions: list[ArmMotion]) -> ArmMotion:
+    """Motions played back to back as one."""
+    starts = np.cumsum([0.0] + [m.duration for m in motions[:-1]])
+    total = float(sum(m.duration for m in motions))
+
+    def sample(t: float):
+        for start, m in zip(starts[::-1], motions[::-1], strict=True):
+            if t >= start:
+                return m.sample(min(t - start, m.duration))
+        return motions[0].sample(0.0)
+
+    return ArmMotion(name, total, sample)
+
+
+def map_from_scene(
+    obstacles, station: Pose2D | None, robot: Pose2D, margin: float = 1.5
+) -> MapInfo:
+    """The prior map of a scenario: obstacles and station only (never litter)."""
+    from binwalker.mission.planner import footprints
+
+    prints = footprints(obstacles, station)
+    xs = [robot.x] + [p.x for p in prints]
+    ys = [robot.y] + [p.y for p in prints]
+    bounds = (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin)
+    return MapInfo(tuple(prints), station, bounds)

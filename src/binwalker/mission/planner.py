@@ -1,0 +1,296 @@
+"""Navigation on the scenario's prior map: occupancy grid, A* path, and a path follower that
+turns a path into base velocity commands.
+
+The map holds only what a robot with a prior map knows: the obstacles (benches, picnic tables)
+and the unloading station, as rectangular footprints in the world frame. Litter is not on it.
+All coordinates are world-frame [m], headings [rad].
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from binwalker.world.scene import STATION_SIZE, Obstacle, Pose2D
+
+# Half extents (x, y) [m] of the footprints in each object's own frame (see world/scene.py:
+# a picnic table is 1.8 m long with its benches at y = +-0.65 m, 0.26 m deep; a bench 1.5 x 0.36).
+FOOTPRINT_HALF: dict[str, tuple[float, float]] = {
+    "picnic_table": (0.93, 0.81),
+    "bench": (0.78, 0.21),
+    "station": (STATION_SIZE[0] / 2, STATION_SIZE[1] / 2),
+}
+
+
+@dataclass(frozen=True)
+class Footprint:
+    """A rectangle on the ground: centre (x, y) [m], yaw [rad], half extents [m]."""
+
+    x: float
+    y: float
+    yaw: float
+    hx: float
+    hy: float
+
+    def signed_distance(self, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Distance [m] from points to the rectangle (negative inside)."""
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        dx, dy = px - self.x, py - self.y
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        qx, qy = np.abs(lx) - self.hx, np.abs(ly) - self.hy
+        outside = np.hypot(np.maximum(qx, 0.0), np.maximum(qy, 0.0))
+        inside = np.minimum(np.maximum(qx, qy), 0.0)
+        return outside + inside
+
+
+def footprints(obstacles: Iterable[Obstacle], station: Pose2D | None) -> list[Footprint]:
+    """Footprints of the scenario's obstacles and station (the robot's prior map)."""
+    out = [Footprint(o.x, o.y, o.yaw, *FOOTPRINT_HALF[o.type]) for o in obstacles]
+    if station is not None:
+        out.append(Footprint(station.x, station.y, station.yaw, *FOOTPRINT_HALF["station"]))
+    return out
+
+
+@dataclass
+class OccupancyGrid:
+    """Boolean grid, `occupied[i, j]` at world (x0 + j * res, y0 + i * res) [m]."""
+
+    occupied: np.ndarray  # (ny, nx) bool
+    x0: float
+    y0: float
+    resolution: float
+    clearance: np.ndarray  # (ny, nx) distance [m] to the nearest footprint
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        i = int(round((y - self.y0) / self.resolution))
+        j = int(round((x - self.x0) / self.resolution))
+        return i, j
+
+    def point(self, i: int, j: int) -> tuple[float, float]:
+        return self.x0 + j * self.resolution, self.y0 + i * self.resolution
+
+    def inside(self, i: int, j: int) -> bool:
+        return 0 <= i < self.occupied.shape[0] and 0 <= j < self.occupied.shape[1]
+
+    def is_free(self, x: float, y: float) -> bool:
+        i, j = self.cell(x, y)
+        return self.inside(i, j) and not self.occupied[i, j]
+
+    def clearance_at(self, x: float, y: float) -> float:
+        i, j = self.cell(x, y)
+        if not self.inside(i, j):
+            return 0.0
+        return float(self.clearance[i, j])
+
+
+def build_grid(
+    prints: Sequence[Footprint],
+    bounds: tuple[float, float, float, float],
+    resolution: float = 0.05,
+    inflation: float = 0.45,
+) -> OccupancyGrid:
+    """Grid over `bounds` = (xmin, xmax, ymin, ymax) [m]; cells closer than `inflation` [m] to a
+    footprint (the robot's radius plus a margin) are occupied, as are the cells on the border."""
+    xmin, xmax, ymin, ymax = bounds
+    if not (xmax > xmin and ymax > ymin and resolution > 0):
+        raise ValueError(f"bounds {bounds} must be (xmin < xmax, ymin < ymax), resolution > 0")
+    nx = int(math.ceil((xmax - xmin) / resolution)) + 1
+    ny = int(math.ceil((ymax - ymin) / resolution)) + 1
+    xs = xmin + resolution * np.arange(nx)
+    ys = ymin + resolution * np.arange(ny)
+    px, py = np.meshgrid(xs, ys)
+    dist = np.full(px.shape, np.inf)
+    for fp in prints:
+        dist = np.minimum(dist, fp.signed_distance(px, py))
+    occ = dist < inflation
+    occ[0, :] = occ[-1, :] = occ[:, 0] = occ[:, -1] = True
+    return OccupancyGrid(occ, xmin, ymin, resolution, dist)
+
+
+def _nearest_free(grid: OccupancyGrid, i: int, j: int, max_r: int = 30) -> tuple[int, int] | None:
+    if grid.inside(i, j) and not grid.occupied[i, j]:
+        return i, j
+    best = None
+    for r in range(1, max_r + 1):
+        for di in range(-r, r + 1):
+            for dj in (-r, r) if abs(di) != r else range(-r, r + 1):
+                a, b = i + di, j + dj
+                if grid.inside(a, b) and not grid.occupied[a, b]:
+                    d = di * di + dj * dj
+                    if best is None or d < best[0]:
+                        best = (d, a, b)
+        if best is not None:
+            return best[1], best[2]
+    return None
+
+
+def astar(
+    grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float]
+) -> list[tuple[float, float]] | None:
+    """Shortest 8-connected path from `start` to `goal` [m] through free cells, as world points
+    from start to goal; None if the goal is unreachable. A start or goal inside an inflated
+    obstacle is moved to the nearest free cell (the robot may begin close to a bench)."""
+    s = _nearest_free(grid, *grid.cell(*start))
+    g = _nearest_free(grid, *grid.cell(*goal))
+    if s is None or g is None:
+        return None
+    occ = grid.occupied
+    steps = [(di, dj, math.hypot(di, dj)) for di in (-1, 0, 1) for dj in (-1, 0, 1) if di or dj]
+    came: dict[tuple[int, int], tuple[int, int]] = {}
+    cost = {s: 0.0}
+    heap = [(math.hypot(g[0] - s[0], g[1] - s[1]), 0.0, s)]
+    while heap:
+        _, c, cur = heapq.heappop(heap)
+        if cur == g:
+            break
+        if c > cost.get(cur, math.inf):
+            continue
+        for di, dj, w in steps:
+            nxt = (cur[0] + di, cur[1] + dj)
+            if not grid.inside(*nxt) or occ[nxt]:
+                continue
+            if di and dj and (occ[cur[0] + di, cur[1]] or occ[cur[0], cur[1] + dj]):
+                continue  # no corner cutting
+            nc = c + w
+            if nc < cost.get(nxt, math.inf):
+                cost[nxt] = nc
+                came[nxt] = cur
+                h = math.hypot(g[0] - nxt[0], g[1] - nxt[1])
+                heapq.heappush(heap, (nc + h, nc, nxt))
+    if g not in cost:
+        return None
+    cells = [g]
+    while cells[-1] != s:
+        cells.append(came[cells[-1]])
+    cells.reverse()
+    pts = [grid.point(*c) for c in cells]
+    pts[0] = (float(start[0]), float(start[1])) if grid.is_free(*start) else pts[0]
+    if grid.is_free(*goal):
+        pts[-1] = (float(goal[0]), float(goal[1]))
+    return shortcut(grid, pts)
+
+
+def line_free(grid: OccupancyGrid, a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """Whether the straight segment a-b [m] crosses only free cells."""
+    n = max(2, int(math.hypot(b[0] - a[0], b[1] - a[1]) / (0.5 * grid.resolution)) + 1)
+    for t in np.linspace(0.0, 1.0, n):
+        if not grid.is_free(a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1])):
+            return False
+    return True
+
+
+def shortcut(grid: OccupancyGrid, pts: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Drop intermediate points while the straight line stays free (greedy line of sight)."""
+    if len(pts) <= 2:
+        return pts
+    out = [pts[0]]
+    k = 0
+    while k < len(pts) - 1:
+        far = k + 1
+        for m in range(len(pts) - 1, k, -1):
+            if line_free(grid, pts[k], pts[m]):
+                far = m
+                break
+        out.append(pts[far])
+        k = far
+    return out
+
+
+def wrap(angle: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2 * math.pi) - math.pi
+
+
+@dataclass(frozen=True)
+class VelocityLimits:
+    """Command limits [m/s, rad/s], inside the locomotion policy's training ranges."""
+
+    vx: float = 0.4
+    vy: float = 0.2
+    wz: float = 0.3
+
+
+@dataclass(frozen=True)
+class Twist:
+    """A base velocity command in the heading frame: vx, vy [m/s], wz [rad/s]."""
+
+    vx: float = 0.0
+    vy: float = 0.0
+    wz: float = 0.0
+
+
+def follow_path(
+    pose: Pose2D,
+    path: Sequence[tuple[float, float]],
+    goal_yaw: float | None,
+    limits: VelocityLimits = VelocityLimits(),
+    lookahead: float = 0.5,
+    goal_tol: float = 0.08,
+    yaw_tol: float = 0.08,
+) -> tuple[Twist, bool]:
+    """Pure-pursuit command toward `path` (world points) from `pose`; returns (twist, arrived).
+
+    Far from the end the base turns toward a look-ahead point and walks forward (slowing when
+    the heading error is large, turning in place above 0.6 rad). Within 0.4 m of the end it moves
+    omnidirectionally onto the end point, then turns to `goal_yaw` (if given).
+    """
+    ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
+    dist_end = math.hypot(ex, ey)
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    if dist_end < goal_tol:
+        if goal_yaw is None:
+            return Twist(), True
+        e_yaw = wrap(goal_yaw - pose.yaw)
+        if abs(e_yaw) < yaw_tol:
+            return Twist(), True
+        return Twist(wz=float(np.clip(1.5 * e_yaw, -limits.wz, limits.wz))), False
+    if dist_end < 0.4:
+        bx, by = c * ex + s * ey, -s * ex + c * ey  # error in the base frame
+        vx = float(np.clip(1.2 * bx, -limits.vx, limits.vx))
+        vy = float(np.clip(1.2 * by, -limits.vy, limits.vy))
+        e_yaw = 0.0 if goal_yaw is None else wrap(goal_yaw - pose.yaw)
+        return Twist(vx, vy, float(np.clip(1.0 * e_yaw, -limits.wz, limits.wz))), False
+    target = _lookahead_point(pose, path, lookahead)
+    heading = math.atan2(target[1] - pose.y, target[0] - pose.x)
+    e = wrap(heading - pose.yaw)
+    wz = float(np.clip(2.0 * e, -limits.wz, limits.wz))
+    if abs(e) > 0.6:
+        return Twist(0.0, 0.0, wz), False
+    vx = limits.vx * math.cos(e) ** 2 * min(1.0, dist_end / 0.6)
+    return Twist(float(vx), 0.0, wz), False
+
+
+def _lookahead_point(
+    pose: Pose2D, path: Sequence[tuple[float, float]], lookahead: float
+) -> tuple[float, float]:
+    """The first path point farther than `lookahead` from the pose along the path after the
+    path segment closest to the pose (interpolated), or the end point."""
+    p = np.array([pose.x, pose.y])
+    best, best_k, best_t = math.inf, 0, 0.0
+    for k in range(len(path) - 1):
+        a, b = np.array(path[k]), np.array(path[k + 1])
+        ab = b - a
+        t = float(np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0.0, 1.0))
+        d = float(np.linalg.norm(a + t * ab - p))
+        if d < best:
+            best, best_k, best_t = d, k, t
+    if len(path) == 1:
+        return path[0]
+    a, b = np.array(path[best_k]), np.array(path[best_k + 1])
+    q = a + best_t * (b - a)
+    remaining = lookahead
+    k = best_k
+    while k < len(path) - 1:
+        b = np.array(path[k + 1])
+        seg = float(np.linalg.norm(b - q))
+        if seg >= remaining:
+            r = q + (b - q) * (remaining / max(seg, 1e-12))
+            return float(r[0]), float(r[1])
+        remaining -= seg
+        q = b
+        k += 1
+    return path[-1]

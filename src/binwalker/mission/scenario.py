@@ -1,0 +1,209 @@
+"""Scenario files (YAML): strict parsing and validation, mapped onto `SceneConfig`.
+
+Schema (all poses in the world frame, x/y [m], yaw [rad]):
+
+    name: picnic_00            # optional, default: the file's stem
+    seed: 0                    # int, drives terrain and appearance
+    terrain: flat              # flat | rough
+    time_limit_s: 240          # > 0, simulated seconds
+    robot: {x: 0.0, y: 0.0, yaw: 0.0}
+    station: {x: 6.0, y: -2.2, yaw: 0.0}   # or null: no unloading
+    litter:                    # list, may be empty
+      - {type: bottle_500ml, x: 1.2, y: 0.1, yaw: 0.5}
+    obstacles:                 # list, may be empty
+      - {type: bench, x: 0.8, y: 2.6, yaw: 0.0}
+
+Every error names the field (`litter[2].type`) and what is expected.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from binwalker.world.litter import LITTER_TYPES
+from binwalker.world.scene import (
+    OBSTACLE_TYPES,
+    LitterPlacement,
+    Obstacle,
+    Pose2D,
+    SceneConfig,
+)
+from binwalker.world.terrain import TERRAINS
+
+_TOP_KEYS = ("name", "seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
+_REQUIRED = ("seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
+_POSE_KEYS = ("x", "y", "yaw")
+
+
+class ScenarioError(ValueError):
+    """A malformed scenario: the message names the file, the field and what is expected."""
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A parsed scenario: its name, time limit [s] and the scene it builds."""
+
+    name: str
+    time_limit_s: float
+    scene: SceneConfig
+
+    @property
+    def seed(self) -> int:
+        return self.scene.seed
+
+    def to_dict(self) -> dict[str, Any]:
+        """The scenario as plain data in the file schema (round-trips through `parse`)."""
+        s = self.scene
+
+        def pose(p: Pose2D) -> dict[str, float]:
+            return {"x": float(p.x), "y": float(p.y), "yaw": float(p.yaw)}
+
+        return {
+            "name": self.name,
+            "seed": s.seed,
+            "terrain": s.terrain,
+            "time_limit_s": self.time_limit_s,
+            "robot": pose(s.robot),
+            "station": None if s.station is None else pose(s.station),
+            "litter": [{"type": it.type, **pose(Pose2D(it.x, it.y, it.yaw))} for it in s.litter],
+            "obstacles": [
+                {"type": ob.type, **pose(Pose2D(ob.x, ob.y, ob.yaw))} for ob in s.obstacles
+            ],
+        }
+
+
+def _fail(source: str, field: str, expected: str, got: Any) -> ScenarioError:
+    return ScenarioError(f"scenario {source}: field `{field}`: expected {expected}, got {got!r}")
+
+
+def _number(source: str, field: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(source, field, "a number", value)
+    if not math.isfinite(value):
+        raise _fail(source, field, "a finite number", value)
+    return float(value)
+
+
+def _mapping(source: str, field: str, value: Any, keys: tuple[str, ...], required: tuple[str, ...]):
+    if not isinstance(value, dict):
+        raise _fail(source, field, f"a mapping with keys {list(keys)}", value)
+
+    def sub(key: str) -> str:
+        return key if field == "<top>" else f"{field}.{key}"
+
+    unknown = [k for k in value if k not in keys]
+    if unknown:
+        raise _fail(source, sub(unknown[0]), f"one of the keys {list(keys)}", unknown[0])
+    missing = [k for k in required if k not in value]
+    if missing:
+        raise ScenarioError(
+            f"scenario {source}: field `{sub(missing[0])}` is missing; "
+            f"required keys are {list(required)}"
+        )
+    return value
+
+
+def _pose(source: str, field: str, value: Any) -> Pose2D:
+    m = _mapping(source, field, value, _POSE_KEYS, ("x", "y"))
+    return Pose2D(
+        _number(source, f"{field}.x", m["x"]),
+        _number(source, f"{field}.y", m["y"]),
+        _number(source, f"{field}.yaw", m.get("yaw", 0.0)),
+    )
+
+
+def _typed_list(
+    source: str, field: str, value: Any, types: tuple[str, ...]
+) -> list[tuple[str, Pose2D]]:
+    if not isinstance(value, list):
+        raise _fail(source, field, "a list (possibly empty)", value)
+    out = []
+    for k, entry in enumerate(value):
+        f = f"{field}[{k}]"
+        m = _mapping(source, f, entry, ("type", *_POSE_KEYS), ("type", "x", "y"))
+        if m["type"] not in types:
+            raise _fail(source, f"{f}.type", f"one of {list(types)}", m["type"])
+        pose = _pose(source, f, {k2: v for k2, v in m.items() if k2 != "type"})
+        out.append((m["type"], pose))
+    return out
+
+
+def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -> Scenario:
+    """Validate plain data (as loaded by `yaml.safe_load`) and build a `Scenario`."""
+    top = _mapping(source, "<top>", data, _TOP_KEYS, _REQUIRED)
+    name = top.get("name", default_name)
+    if not isinstance(name, str) or not name:
+        raise _fail(source, "name", "a non-empty string", name)
+    seed = top["seed"]
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise _fail(source, "seed", "a non-negative integer", seed)
+    if top["terrain"] not in TERRAINS:
+        raise _fail(source, "terrain", f"one of {list(TERRAINS)}", top["terrain"])
+    time_limit = _number(source, "time_limit_s", top["time_limit_s"])
+    if time_limit <= 0:
+        raise _fail(source, "time_limit_s", "a positive number of seconds", top["time_limit_s"])
+    robot = _pose(source, "robot", top["robot"])
+    station = None if top["station"] is None else _pose(source, "station", top["station"])
+    litter = _typed_list(source, "litter", top["litter"], LITTER_TYPES)
+    obstacles = _typed_list(source, "obstacles", top["obstacles"], OBSTACLE_TYPES)
+    scene = SceneConfig(
+        seed=seed,
+        terrain=top["terrain"],
+        robot=robot,
+        station=station,
+        obstacles=tuple(Obstacle(t, p.x, p.y, p.yaw) for t, p in obstacles),
+        litter=tuple(LitterPlacement(t, p.x, p.y, p.yaw) for t, p in litter),
+    )
+    return Scenario(name=name, time_limit_s=time_limit, scene=scene)
+
+
+def load(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"scenario {path}: cannot read the file ({exc.strerror})") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"scenario {path}: not valid YAML ({exc})") from None
+    return parse(data, source=str(path), default_name=path.stem)
+
+
+def dump(scenario: Scenario) -> str:
+    """YAML text of a scenario in the file schema."""
+    return yaml.safe_dump(scenario.to_dict(), sort_keys=False, default_flow_style=None)
+
+
+# --- scenarios shipped in the package ---------------------------------------------------------
+SUITES: tuple[str, ...] = ("picnic", "hard")
+
+
+def _package_dir() -> Path:
+    return Path(str(resources.files("binwalker") / "scenarios"))
+
+
+def builtin(name: str) -> Scenario:
+    """A shipped scenario by name (e.g. `demo_picnic`, `picnic/picnic_03`)."""
+    path = _package_dir() / f"{name}.yaml"
+    if not path.is_file():
+        known = sorted(
+            str(p.relative_to(_package_dir()).with_suffix(""))
+            for p in _package_dir().rglob("*.yaml")
+        )
+        raise ScenarioError(f"no built-in scenario {name!r}; expected one of {known}")
+    return load(path)
+
+
+def suite(name: str) -> list[Scenario]:
+    """All scenarios of a shipped suite, sorted by name."""
+    if name not in SUITES:
+        raise ScenarioError(f"unknown suite {name!r}; expected one of {list(SUITES)}")
+    return [load(p) for p in sorted((_package_dir() / name).glob("*.yaml"))]

@@ -1,0 +1,138 @@
+"""Scoring a run against the simulator's ground truth (evaluation only; the mission never sees
+this): which items entered the cabinet and when, which ended in the station, falls.
+
+An item counts as `collected` once its centre is inside the cabinet's storage box, and as
+`unloaded` when it rests inside the station's box at the end. An item's cycle time is from the
+moment the mission chose it as its target (walking to it after detecting it) to the moment it
+entered the cabinet [s of sim time].
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import mujoco
+import numpy as np
+
+from binwalker.robot import constants as C
+from binwalker.world.litter import litter_ground_truth
+from binwalker.world.scene import STATION_INSIDE_SITE, Scene
+
+
+def _inside_box_site(model: mujoco.MjModel, data: mujoco.MjData, site: int, p: np.ndarray) -> bool:
+    c = data.site_xpos[site]
+    R = data.site_xmat[site].reshape(3, 3)
+    local = R.T @ (p - c)
+    return bool(np.all(np.abs(local) <= model.site_size[site] + 1e-3))
+
+
+@dataclass
+class ItemTruth:
+    name: str
+    kind: str
+    p0_world: np.ndarray
+    t_in_cabinet: float | None = None
+    in_cabinet_now: bool = False
+    in_station: bool = False
+
+
+class Scorer:
+    """Observer for the runtime loop: call `observe(t, data)` at ~10 Hz."""
+
+    def __init__(self, scene: Scene, data: mujoco.MjData) -> None:
+        self.model = scene.model
+        self.cabinet_site = mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_SITE, C.CABINET_INSIDE_SITE
+        )
+        self.station_site = mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_SITE, STATION_INSIDE_SITE
+        )
+        self.items = []
+        for name, placement in zip(scene.litter_names, scene.cfg.litter, strict=True):
+            gt = litter_ground_truth(self.model, data, name, placement.type)
+            self.items.append(ItemTruth(name, placement.type, gt.pos_world.copy()))
+        self.idx = scene.index
+        self.falls = 0
+        self._fallen = False
+        self.ground = scene.ground_height
+
+    def observe(self, t: float, data: mujoco.MjData) -> None:
+        for it in self.items:
+            p = litter_ground_truth(self.model, data, it.name, it.kind).pos_world
+            inside = self.cabinet_site >= 0 and _inside_box_site(
+                self.model, data, self.cabinet_site, p
+            )
+            if inside and it.t_in_cabinet is None:
+                it.t_in_cabinet = t
+            it.in_cabinet_now = inside
+            it.in_station = self.station_site >= 0 and _inside_box_site(
+                self.model, data, self.station_site, p
+            )
+        base = data.qpos[self.idx.base_qpos[:3]]
+        quat = data.qpos[self.idx.base_qpos[3:]]
+        z_axis_z = 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2)
+        fallen = z_axis_z < math.cos(0.9) or base[2] - self.ground(base[0], base[1]) < 0.17
+        if fallen and not self._fallen:
+            self.falls += 1
+        self._fallen = fallen
+
+
+@dataclass
+class ItemReport:
+    type: str
+    collected: bool
+    unloaded: bool
+    attempts: int
+    cycle_time_s: float | None
+    failure: str | None
+    detected: bool
+
+
+def item_reports(
+    scorer: Scorer, tracks, has_station: bool, match_m: float = 0.35
+) -> list[ItemReport]:
+    """One report per true item; the mission's track for it is the one whose first estimate lies
+    within `match_m` [m] of the item's start position (nearest first)."""
+    used: set[int] = set()
+    out = []
+    for it in scorer.items:
+        best, best_d = None, match_m
+        for tr in tracks:
+            if tr.id in used:
+                continue
+            d = float(np.linalg.norm(tr.first_p_world[:2] - it.p0_world[:2]))
+            if d < best_d:
+                best, best_d = tr, d
+        if best is not None:
+            used.add(best.id)
+        collected = it.t_in_cabinet is not None
+        unloaded = it.in_station
+        cycle = None
+        if collected and best is not None and best.t_targeted is not None:
+            cycle = round(it.t_in_cabinet - best.t_targeted, 3)
+        failure = None
+        if best is None:
+            failure = "never detected"
+        elif not collected:
+            failure = best.failure or "not collected"
+        elif has_station and not unloaded:
+            failure = best.failure or (
+                "still in the cabinet" if it.in_cabinet_now else "lost after collection"
+            )
+        out.append(
+            ItemReport(
+                type=it.kind,
+                collected=collected,
+                unloaded=unloaded,
+                attempts=0 if best is None else best.attempts,
+                cycle_time_s=cycle,
+                failure=failure,
+                detected=best is not None,
+            )
+        )
+    return out
+
+
+def as_dicts(items: list[ItemReport]) -> list[dict]:
+    return [asdict(i) for i in items]

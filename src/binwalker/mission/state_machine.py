@@ -1,0 +1,245 @@
+"""The mission's state machine as data: states, guarded transitions, and a tiny interpreter.
+
+The table `TRANSITIONS` is the whole behaviour's skeleton (paper Sec. III-B, issue 6): collection
+(search -> approach -> IK -> pre-grasp -> grasp -> verify -> litter-loading -> open-gripper ->
+rest-pose) and unloading (walk-to-station -> box-reaching -> close-gripper -> box-opening ->
+release -> rest-pose), plus the failure paths. Each transition names a guard; guards are pure
+predicates over a `Facts` snapshot that the mission controller fills in every tick from what the
+robot knows (its detections, its own state, the motion it is executing), never from the
+simulator's ground truth. Transitions of a state are tried in table order; the first whose guard
+holds fires. `GLOBAL_TRANSITIONS` are tried first from every non-terminal state.
+
+`print(describe())` prints the table; `to_dot()` gives Graphviz text.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+
+
+class State(StrEnum):
+    SEARCH = "search"
+    APPROACH = "approach"
+    IK = "ik"
+    REPOSITION = "reposition"
+    PRE_GRASP = "pre-grasp"
+    GRASP = "grasp"
+    VERIFY = "verify"
+    RETREAT = "retreat"  # missed grasp: arm back up before retrying
+    LITTER_LOADING = "litter-loading"
+    OPEN_GRIPPER = "open-gripper"
+    REST_POSE = "rest-pose"
+    WALK_TO_STATION = "walk-to-station"
+    BOX_REACHING = "box-reaching"
+    CLOSE_GRIPPER = "close-gripper"
+    BOX_OPENING = "box-opening"
+    RELEASE = "release"
+    UNLOAD_REST_POSE = "unload-rest-pose"
+    STAND_UP = "stand-up"
+    DONE = "done"
+    ABORTED = "aborted"
+
+
+TERMINAL: frozenset[State] = frozenset({State.DONE, State.ABORTED})
+
+
+@dataclass(frozen=True)
+class Facts:
+    """What the mission knows at one tick (all booleans and counts; times in [s] of sim time).
+
+    has_target: a litter item chosen as the current target is known (detected, not yet handled).
+    target_visible: the target was seen by perception within the detection-lost timeout.
+    in_workspace: the target's estimate lies inside the grasp workspace in the base frame and
+    the base has settled.
+    ik_ok / ik_failed: the IK for the current target converged / failed (None of both: not run).
+    reposition_left: IK repositioning attempts left for this target.
+    motion_done: the arm motion (primitive or IK trajectory) of this state is finished.
+    holding: the gripper closed on something (gripper joint stopped short of closed).
+    attempts_left: grasp attempts left for the current target.
+    at_station: the base reached the unloading pose next to the station.
+    unload_wanted: all known items are handled and the search is over, or the operator asked.
+    carrying: at least one item was loaded into the cabinet since the last unloading.
+    search_exhausted: the search pattern is finished with no further target.
+    has_station: the scenario has an unloading station.
+    fallen: the base is tilted or low enough to count as fallen.
+    can_stand_up: a stand-up controller exists.
+    stood_up: the stand-up controller reports the robot upright again.
+    time_up: the scenario's time limit is reached.
+    walk_blocked: no path exists / the walk made no progress for too long.
+    """
+
+    has_target: bool = False
+    target_visible: bool = False
+    in_workspace: bool = False
+    ik_ok: bool = False
+    ik_failed: bool = False
+    reposition_left: int = 0
+    motion_done: bool = False
+    holding: bool = False
+    attempts_left: int = 0
+    at_station: bool = False
+    unload_wanted: bool = False
+    carrying: bool = False
+    search_exhausted: bool = False
+    has_station: bool = False
+    fallen: bool = False
+    can_stand_up: bool = False
+    stood_up: bool = False
+    time_up: bool = False
+    walk_blocked: bool = False
+
+
+Guard = Callable[[Facts], bool]
+
+# Named guards: the table refers to them by name so that it prints and compares as data.
+GUARDS: dict[str, Guard] = {
+    "fallen_and_can_stand": lambda f: f.fallen and f.can_stand_up,
+    "fallen_and_cannot_stand": lambda f: f.fallen and not f.can_stand_up,
+    "time_up": lambda f: f.time_up,
+    "stood_up": lambda f: f.stood_up,
+    "has_target": lambda f: f.has_target,
+    "go_unload": lambda f: f.unload_wanted and f.carrying and f.has_station,
+    "nothing_left": lambda f: f.search_exhausted and not f.has_target,
+    "detection_lost": lambda f: not f.target_visible,
+    "in_workspace": lambda f: f.in_workspace,
+    "walk_blocked": lambda f: f.walk_blocked,
+    "ik_ok": lambda f: f.ik_ok,
+    "ik_failed_retry": lambda f: f.ik_failed and f.reposition_left > 0,
+    "ik_failed_give_up": lambda f: f.ik_failed and f.reposition_left <= 0,
+    "motion_done": lambda f: f.motion_done,
+    "holding": lambda f: f.motion_done and f.holding,
+    "missed_retry": lambda f: f.motion_done and not f.holding and f.attempts_left > 0,
+    "missed_give_up": lambda f: f.motion_done and not f.holding and f.attempts_left <= 0,
+    "dropped": lambda f: not f.holding,
+    "at_station": lambda f: f.at_station,
+    "always": lambda f: True,
+}
+
+
+@dataclass(frozen=True)
+class Transition:
+    source: State | None  # None: from any non-terminal state
+    guard: str  # a key of GUARDS
+    target: State
+    note: str = ""
+
+
+S = State
+# Tried first, from every non-terminal state (in this order).
+GLOBAL_TRANSITIONS: tuple[Transition, ...] = (
+    Transition(None, "fallen_and_cannot_stand", S.ABORTED, "robot fallen, no stand-up"),
+    Transition(None, "fallen_and_can_stand", S.STAND_UP, "robot fallen: stand up"),
+    Transition(None, "time_up", S.ABORTED, "scenario time limit reached"),
+)
+
+TRANSITIONS: tuple[Transition, ...] = (
+    # --- collection --------------------------------------------------------------------------
+    Transition(S.SEARCH, "go_unload", S.WALK_TO_STATION, "search done, time short or asked"),
+    Transition(S.SEARCH, "has_target", S.APPROACH, "perception reported an item"),
+    Transition(S.SEARCH, "nothing_left", S.DONE, "search finished, nothing to unload"),
+    Transition(S.APPROACH, "detection_lost", S.SEARCH, "detection lost"),
+    Transition(S.APPROACH, "walk_blocked", S.SEARCH, "no path to the item: skip it"),
+    Transition(S.APPROACH, "in_workspace", S.IK, "item inside the grasp workspace"),
+    Transition(S.IK, "ik_ok", S.PRE_GRASP, "IK converged: arm + base height/pitch"),
+    Transition(S.IK, "ik_failed_retry", S.REPOSITION, "IK infeasible: move the base"),
+    Transition(S.IK, "ik_failed_give_up", S.SEARCH, "IK infeasible after repositioning"),
+    Transition(S.REPOSITION, "detection_lost", S.SEARCH, "detection lost"),
+    Transition(S.REPOSITION, "in_workspace", S.IK, "repositioned: retry IK"),
+    Transition(S.REPOSITION, "walk_blocked", S.SEARCH, "cannot reposition: skip it"),
+    Transition(S.PRE_GRASP, "motion_done", S.GRASP, "above the item"),
+    Transition(S.GRASP, "motion_done", S.VERIFY, "descended and closed"),
+    Transition(S.VERIFY, "holding", S.LITTER_LOADING, "gripper closed on the item"),
+    Transition(S.VERIFY, "missed_retry", S.RETREAT, "missed grasp: retry"),
+    Transition(S.VERIFY, "missed_give_up", S.REST_POSE, "missed grasp too often: give up"),
+    Transition(S.RETREAT, "motion_done", S.APPROACH, "arm up: look again and retry"),
+    Transition(S.LITTER_LOADING, "dropped", S.REST_POSE, "item dropped on the way"),
+    Transition(S.LITTER_LOADING, "motion_done", S.OPEN_GRIPPER, "item above the cabinet"),
+    Transition(S.OPEN_GRIPPER, "motion_done", S.REST_POSE, "item released into the cabinet"),
+    Transition(S.REST_POSE, "motion_done", S.SEARCH, "arm in walking pose"),
+    # --- unloading ---------------------------------------------------------------------------
+    Transition(S.WALK_TO_STATION, "walk_blocked", S.ABORTED, "no path to the station"),
+    Transition(S.WALK_TO_STATION, "at_station", S.BOX_REACHING, "beside the station"),
+    Transition(S.BOX_REACHING, "motion_done", S.CLOSE_GRIPPER, "jaws around the handle"),
+    Transition(S.CLOSE_GRIPPER, "motion_done", S.BOX_OPENING, "handle gripped"),
+    Transition(S.BOX_OPENING, "motion_done", S.RELEASE, "handle lifted: door open"),
+    Transition(S.RELEASE, "motion_done", S.UNLOAD_REST_POSE, "litter out, handle back down"),
+    Transition(S.UNLOAD_REST_POSE, "motion_done", S.SEARCH, "arm in walking pose"),
+    # --- recovery ----------------------------------------------------------------------------
+    Transition(S.STAND_UP, "stood_up", S.SEARCH, "upright again"),
+)
+
+
+def transitions_from(state: State) -> list[Transition]:
+    """Transitions tried from `state`, in order: the global ones first, then the state's own.
+
+    Global rows are returned with `source` set to `state`; STAND_UP does not re-enter itself.
+    """
+    if state in TERMINAL:
+        return []
+    out = [
+        Transition(state, t.guard, t.target, t.note)
+        for t in GLOBAL_TRANSITIONS
+        if not (state == S.STAND_UP and t.target == S.STAND_UP)
+    ]
+    out.extend(t for t in TRANSITIONS if t.source == state)
+    return out
+
+
+def next_state(state: State, facts: Facts) -> Transition | None:
+    """The transition that fires from `state` given `facts`, or None (stay)."""
+    if state in TERMINAL:
+        return None
+    for t in transitions_from(state):
+        if GUARDS[t.guard](facts):
+            return t
+    return None
+
+
+def validate_table() -> list[str]:
+    """Problems with the table (unknown guards, unreachable or dead-end states); [] if none."""
+    problems = []
+    for t in (*GLOBAL_TRANSITIONS, *TRANSITIONS):
+        if t.guard not in GUARDS:
+            src = t.source.value if t.source is not None else "*"
+            problems.append(f"{src}->{t.target.value}: unknown guard {t.guard!r}")
+    reachable = {S.SEARCH}
+    frontier = [S.SEARCH]
+    while frontier:
+        s = frontier.pop()
+        for t in transitions_from(s):
+            if t.target not in reachable:
+                reachable.add(t.target)
+                frontier.append(t.target)
+    for s in State:
+        if s not in reachable:
+            problems.append(f"state {s.value} unreachable from search")
+        if s not in TERMINAL and not any(t.source == s for t in TRANSITIONS):
+            problems.append(f"state {s.value} has no own way out")
+    return problems
+
+
+def describe() -> str:
+    """The table as aligned text, one transition per line."""
+    lines = ["from any state (checked first):"]
+    for t in GLOBAL_TRANSITIONS:
+        lines.append(f"  * --[{t.guard}]--> {t.target.value}   # {t.note}")
+    lines.append("transitions (first matching guard fires):")
+    width = max(len(s.value) for s in State)
+    for t in TRANSITIONS:
+        src = t.source.value if t.source is not None else "*"
+        lines.append(f"  {src:<{width}} --[{t.guard}]--> {t.target.value}   # {t.note}")
+    return "\n".join(lines)
+
+
+def to_dot() -> str:
+    """Graphviz text of the state machine."""
+    rows = ["digraph mission {", "  rankdir=LR;"]
+    for t in TRANSITIONS:
+        src = t.source.value if t.source is not None else "*"
+        rows.append(f'  "{src}" -> "{t.target.value}" [label="{t.guard}"];')
+    for t in GLOBAL_TRANSITIONS:
+        rows.append(f'  "*" -> "{t.target.value}" [label="{t.guard}", style=dashed];')
+    rows.append("}")
+    return "\n".join(rows)

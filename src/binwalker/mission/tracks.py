@@ -1,0 +1,85 @@
+"""Litter tracks in the world frame, built only from perception's detections."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+
+class TrackStatus(StrEnum):
+    PENDING = "pending"  # seen, not yet handled
+    ACTIVE = "active"  # current target
+    LOADED = "loaded"  # put into the cabinet (the mission's belief)
+    UNLOADED = "unloaded"  # released at the station (the mission's belief)
+    FAILED = "failed"  # given up, see `failure`
+
+
+@dataclass
+class Track:
+    """One litter item as the robot believes it is: position p_world (3,) [m], unit axis (3,) or
+    None, sim times [s] of its first and last sighting and of becoming the target."""
+
+    id: int
+    kind: str
+    p_world: np.ndarray
+    axis_world: np.ndarray | None
+    first_seen: float
+    last_seen: float
+    first_p_world: np.ndarray
+    hits: int = 1
+    status: TrackStatus = TrackStatus.PENDING
+    attempts: int = 0
+    repositions: int = 0
+    losses: int = 0
+    failure: str | None = None
+    t_targeted: float | None = None
+    events: list[str] = field(default_factory=list)
+
+
+def update_tracks(
+    tracks: list[Track],
+    t: float,
+    observations: list[tuple[str, np.ndarray, np.ndarray | None]],
+    gate_m: float = 0.3,
+    smoothing: float = 0.5,
+) -> list[Track]:
+    """Associate world-frame observations (kind, p_world (3,), axis_world (3,) | None) with the
+    nearest open track within `gate_m` [m] (ignoring height) and smooth it (exponential, weight
+    `smoothing` on the new observation); start a new track otherwise. Returns the tracks that
+    were updated or created. Loaded/unloaded tracks are not updated (the item is in the bin)."""
+    touched: list[Track] = []
+    for kind, p, axis in observations:
+        best, best_d = None, gate_m
+        for tr in tracks:
+            if tr.status in (TrackStatus.LOADED, TrackStatus.UNLOADED) or tr in touched:
+                continue
+            d = float(np.linalg.norm(tr.p_world[:2] - p[:2]))
+            if d < best_d:
+                best, best_d = tr, d
+        if best is None:
+            tr = Track(
+                len(tracks), kind, p.copy(), None if axis is None else axis.copy(), t, t, p.copy()
+            )
+            tracks.append(tr)
+            touched.append(tr)
+            continue
+        best.p_world = (1 - smoothing) * best.p_world + smoothing * p
+        if axis is not None:
+            a = axis if best.axis_world is None or np.dot(axis, best.axis_world) >= 0 else -axis
+            best.axis_world = (
+                a
+                if best.axis_world is None
+                else _unit((1 - smoothing) * best.axis_world + smoothing * a)
+            )
+        best.last_seen = t
+        best.hits += 1
+        best.kind = kind
+        touched.append(best)
+    return touched
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v / n if n > 1e-9 else v

@@ -1,0 +1,222 @@
+"""The runtime loop on simulated time, wired as the paper's block scheme (Fig. 2).
+
+Rates (all derived from the model timestep, no wall clock, no threads):
+
+- physics: `mj_step` every `model.opt.timestep` (0.002 s = 500 Hz); legs, arm and gripper are
+  MuJoCo position actuators, i.e. PD servos evaluated inside the physics step;
+- leg controller and mission: every `legs.control_dt` (0.02 s = 50 Hz); the mission's output
+  (velocity + height/pitch command, arm and gripper joint targets) is applied right before the
+  leg controller's `update`;
+- camera + perception: every `camera_period_s` (default 0.08 s = 12.5 Hz) while the mission
+  wants detections; IK runs on demand inside the mission;
+- observers (scoring, video): each at its own period.
+
+Data flow is one way: camera -> perception -> mission -> (IK, primitives, velocity commands) ->
+leg controller + arm PD -> physics.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import mujoco
+import numpy as np
+
+from binwalker.locomotion.interface import BaseCommand, LegController
+from binwalker.mission.interfaces import Camera, CameraFrame, ItemEstimate, Perceiver, Proprio
+from binwalker.robot.index import RobotIndex
+
+
+@dataclass(frozen=True)
+class Actuation:
+    """The mission's output for one control period.
+
+    base: velocity and pose command for the leg controller; q_arm (6,) arm joint targets [rad]
+    and q_gripper [rad] for the position servos (None: keep the previous targets).
+    """
+
+    base: BaseCommand = field(default_factory=BaseCommand)
+    q_arm: np.ndarray | None = None
+    q_gripper: float | None = None
+
+
+class Brain(Protocol):
+    """The mission as the loop drives it."""
+
+    @property
+    def wants_perception(self) -> bool: ...
+
+    @property
+    def finished(self) -> bool: ...
+
+    def on_detections(
+        self, proprio: Proprio, frame: CameraFrame, detections: list[ItemEstimate]
+    ) -> None: ...
+
+    def tick(self, proprio: Proprio) -> Actuation: ...
+
+
+@dataclass
+class Observer:
+    """A callback `fn(t, data, loop)` run every `period_s` of simulated time [s]."""
+
+    period_s: float
+    fn: Callable[[float, mujoco.MjData, RuntimeLoop], None]
+    next_t: float = 0.0
+
+
+@dataclass
+class LoopStats:
+    """Counts and wall time [s] per block (for the report and the rate tests)."""
+
+    physics_steps: int = 0
+    control_ticks: int = 0
+    camera_frames: int = 0
+    wall_s: dict[str, float] = field(
+        default_factory=lambda: {
+            "physics": 0.0,
+            "legs": 0.0,
+            "mission": 0.0,
+            "camera": 0.0,
+            "perception": 0.0,
+            "observers": 0.0,
+        }
+    )
+
+
+def proprio_from_data(
+    data: mujoco.MjData, idx: RobotIndex, ground_z: Callable[[float, float], float] | None = None
+) -> Proprio:
+    """The robot's state estimate: base pose and arm/gripper joints (read from the simulator,
+    standing in for the robot's odometry and joint encoders)."""
+    p = data.qpos[idx.base_qpos[:3]].copy()
+    quat = data.qpos[idx.base_qpos[3:]]
+    R = np.zeros(9)
+    mujoco.mju_quat2Mat(R, quat)
+    R = R.reshape(3, 3)
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    pitch = math.asin(float(np.clip(-R[2, 0], -1.0, 1.0)))
+    tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
+    q_arm = data.qpos[idx.arm_qpos].copy() if idx.arm_qpos is not None else np.zeros(6)
+    q_grip = float(data.qpos[idx.gripper_qpos]) if idx.gripper_qpos is not None else 0.0
+    gz = 0.0 if ground_z is None else float(ground_z(float(p[0]), float(p[1])))
+    return Proprio(
+        t=float(data.time),
+        p_world=p,
+        yaw=yaw,
+        pitch=pitch,
+        tilt=tilt,
+        q_arm=q_arm,
+        q_gripper=q_grip,
+        R_world_base=R,
+        ground_z=gz,
+    )
+
+
+class RuntimeLoop:
+    """Steps one scene under a leg controller and a mission (`Brain`) on simulated time."""
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        idx: RobotIndex,
+        legs: LegController,
+        brain: Brain,
+        camera: Camera | None = None,
+        perceiver: Perceiver | None = None,
+        camera_period_s: float = 0.08,
+        observers: tuple[Observer, ...] = (),
+        ground_z: Callable[[float, float], float] | None = None,
+    ) -> None:
+        self.model, self.data, self.idx = model, data, idx
+        self.legs, self.brain = legs, brain
+        self.camera, self.perceiver = camera, perceiver
+        dt = float(model.opt.timestep)
+        self.physics_dt = dt
+        self.control_decimation = max(1, int(round(legs.control_dt / dt)))
+        self.camera_decimation = max(1, int(round(camera_period_s / dt)))
+        if self.camera_decimation % self.control_decimation:
+            # keep camera ticks on control ticks so a frame's detections reach the same tick
+            self.camera_decimation = self.control_decimation * max(
+                1, round(self.camera_decimation / self.control_decimation)
+            )
+        self.observers = list(observers)
+        self.ground_z = ground_z
+        self.stats = LoopStats()
+        self.last_frame: CameraFrame | None = None
+        self.last_detections: list[ItemEstimate] = []
+        self.last_actuation = Actuation()
+        self._step = 0
+
+    @property
+    def t(self) -> float:
+        return float(self.data.time)
+
+    @property
+    def control_hz(self) -> float:
+        return 1.0 / (self.control_decimation * self.physics_dt)
+
+    @property
+    def camera_hz(self) -> float:
+        return 1.0 / (self.camera_decimation * self.physics_dt)
+
+    def proprio(self) -> Proprio:
+        return proprio_from_data(self.data, self.idx, self.ground_z)
+
+    def _clock(self, key: str, t0: float) -> float:
+        now = time.perf_counter()
+        self.stats.wall_s[key] += now - t0
+        return now
+
+    def control_tick(self) -> None:
+        """One 50 Hz period: (camera -> perception -> mission) -> legs + arm -> physics steps."""
+        data, idx = self.data, self.idx
+        t0 = time.perf_counter()
+        if (
+            self._step % self.camera_decimation == 0
+            and self.camera is not None
+            and self.perceiver is not None
+            and self.brain.wants_perception
+        ):
+            proprio = self.proprio()
+            frame = self.camera.capture(data, self.t)
+            t0 = self._clock("camera", t0)
+            detections = self.perceiver.process(frame)
+            t0 = self._clock("perception", t0)
+            self.brain.on_detections(proprio, frame, detections)
+            self.last_frame, self.last_detections = frame, detections
+            self.stats.camera_frames += 1
+        act = self.brain.tick(self.proprio())
+        self.last_actuation = act
+        t0 = self._clock("mission", t0)
+        self.legs.set_command(act.base)
+        self.legs.update(data)
+        if act.q_arm is not None and idx.arm_ctrl is not None:
+            data.ctrl[idx.arm_ctrl] = act.q_arm
+        if act.q_gripper is not None and idx.gripper_ctrl is not None:
+            data.ctrl[idx.gripper_ctrl] = act.q_gripper
+        t0 = self._clock("legs", t0)
+        for _ in range(self.control_decimation):
+            mujoco.mj_step(self.model, data)
+        self._step += self.control_decimation
+        self.stats.physics_steps += self.control_decimation
+        self.stats.control_ticks += 1
+        t0 = self._clock("physics", t0)
+        for ob in self.observers:
+            if self.t + 1e-9 >= ob.next_t:
+                ob.fn(self.t, data, self)
+                ob.next_t += ob.period_s
+        self._clock("observers", t0)
+
+    def run(self, t_end: float, stop: Callable[[], bool] | None = None) -> LoopStats:
+        """Run until sim time `t_end` [s], the mission finishes, or `stop()` is true."""
+        while self.t < t_end - 1e-9 and not self.brain.finished:
+            if stop is not None and stop():
+                break
+            self.control_tick()
+        return self.stats

@@ -1,0 +1,15 @@
+name: hard_00
+seed: 2000
+terrain: flat
+time_limit_s: 300.0
+robot: {x: 0.0, y: 0.0, yaw: 0.0}
+station: {x: 6.0, y: -2.2, yaw: 0.0}
+litter:
+- {type: bottle_500ml_crushed, x: 0.924, y: -0.067, yaw: 0.925}
+- {type: bottle_500ml_crushed, x: 2.687, y: 0.076, yaw: -2.752}
+- {type: bottle_500ml_crushed, x: 3.859, y: 0.257, yaw: 2.785}
+obstacles:
+- {type: picnic_table, x: 2.5, y: 1.8, yaw: 0.0}
+- {type: picnic_table, x: 2.8, y: -1.6, yaw: 0.15}
+- {type: picnic_table, x: 5.8, y: 0.4, yaw: 1.5707963267948966}
+- {type: bench, x: 0.8, y: 2.6, yaw: 0.0}

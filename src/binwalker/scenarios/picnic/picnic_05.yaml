@@ -1,0 +1,15 @@
+name: picnic_05
+seed: 1005
+terrain: flat
+time_limit_s: 300.0
+robot: {x: 0.0, y: 0.0, yaw: 0.0}
+station: {x: 6.0, y: -2.2, yaw: 0.0}
+litter:
+- {type: bottle_500ml, x: 4.64, y: 2.284, yaw: -2.122}
+- {type: bottle_500ml, x: 3.002, y: 0.235, yaw: -0.763}
+- {type: bottle_500ml, x: 1.168, y: -0.452, yaw: 1.469}
+obstacles:
+- {type: picnic_table, x: 2.5, y: 1.8, yaw: 0.0}
+- {type: picnic_table, x: 2.8, y: -1.6, yaw: 0.15}
+- {type: picnic_table, x: 5.8, y: 0.4, yaw: 1.5707963267948966}
+- {type: bench, x: 0.8, y: 2.6, yaw: 0.0}

@@ -1,0 +1,15 @@
+name: picnic_08
+seed: 1008
+terrain: flat
+time_limit_s: 300.0
+robot: {x: 0.0, y: 0.0, yaw: 0.0}
+station: {x: 6.0, y: -2.2, yaw: 0.0}
+litter:
+- {type: bottle_500ml, x: 1.014, y: -0.846, yaw: -1.489}
+- {type: bottle_500ml, x: 4.808, y: -1.389, yaw: -2.858}
+- {type: bottle_500ml, x: 0.812, y: -2.463, yaw: 2.481}
+obstacles:
+- {type: picnic_table, x: 2.5, y: 1.8, yaw: 0.0}
+- {type: picnic_table, x: 2.8, y: -1.6, yaw: 0.15}
+- {type: picnic_table, x: 5.8, y: 0.4, yaw: 1.5707963267948966}
+- {type: bench, x: 0.8, y: 2.6, yaw: 0.0}

@@ -1,0 +1,15 @@
+name: picnic_11
+seed: 1011
+terrain: flat
+time_limit_s: 300.0
+robot: {x: 0.0, y: 0.0, yaw: 0.0}
+station: {x: 6.0, y: -2.2, yaw: 0.0}
+litter:
+- {type: bottle_500ml, x: 2.107, y: 0.217, yaw: -1.806}
+- {type: bottle_500ml, x: 5.319, y: 2.334, yaw: 0.104}
+- {type: bottle_500ml, x: 0.943, y: -0.756, yaw: -0.067}
+obstacles:
+- {type: picnic_table, x: 2.5, y: 1.8, yaw: 0.0}
+- {type: picnic_table, x: 2.8, y: -1.6, yaw: 0.15}
+- {type: picnic_table, x: 5.8, y: 0.4, yaw: 1.5707963267948966}
+- {type: bench, x: 0.8, y: 2.6, yaw: 0.0}

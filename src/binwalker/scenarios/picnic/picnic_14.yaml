@@ -1,0 +1,15 @@
+name: picnic_14
+seed: 1014
+terrain: flat
+time_limit_s: 300.0
+robot: {x: 0.0, y: 0.0, yaw: 0.0}
+station: {x: 6.0, y: -2.2, yaw: 0.0}
+litter:
+- {type: bottle_500ml, x: 4.931, y: 2.363, yaw: 0.072}
+- {type: bottle_500ml, x: 3.778, y: 0.322, yaw: 0.418}
+- {type: bottle_500ml, x: 2.357, y: 0.028, yaw: 0.622}
+obstacles:
+- {type: picnic_table, x: 2.5, y: 1.8, yaw: 0.0}
+- {type: picnic_table, x: 2.8, y: -1.6, yaw: 0.15}
+- {type: picnic_table, x: 5.8, y: 0.4, yaw: 1.5707963267948966}
+- {type: bench, x: 0.8, y: 2.6, yaw: 0.0}

@@ -1,0 +1,87 @@
+"""Navigation on the prior map: footprints, A*, and the path follower's commands."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+
+from binwalker.mission.planner import (
+    Footprint,
+    VelocityLimits,
+    astar,
+    build_grid,
+    follow_path,
+    footprints,
+    line_free,
+)
+from binwalker.world.scene import Obstacle, Pose2D
+
+
+def test_footprint_signed_distance() -> None:
+    fp = Footprint(1.0, 0.0, math.pi / 2, 0.5, 0.2)  # rotated: long along world y
+    d = fp.signed_distance(np.array([1.0, 1.0, 1.6, 1.0]), np.array([0.0, 0.5, 0.0, 0.8]))
+    assert np.allclose(d, [-0.2, -0.0, 0.4, 0.3], atol=1e-9)
+
+
+def test_astar_goes_around_a_bench_and_keeps_clearance() -> None:
+    bench = Obstacle("bench", 2.0, 0.0, math.pi / 2)  # a wall across the straight line
+    grid = build_grid(footprints([bench], None), (-1.0, 5.0, -3.0, 3.0), inflation=0.45)
+    path = astar(grid, (0.0, 0.0), (4.0, 0.0))
+    assert path is not None and path[0] == (0.0, 0.0) and path[-1] == (4.0, 0.0)
+    assert not line_free(grid, (0.0, 0.0), (4.0, 0.0))
+    for a, b in itertools.pairwise(path):
+        assert line_free(grid, a, b)
+    dense = np.concatenate([np.linspace(a, b, 50) for a, b in itertools.pairwise(path)])
+    fp = footprints([bench], None)[0]
+    assert fp.signed_distance(dense[:, 0], dense[:, 1]).min() >= 0.45 - grid.resolution
+    length = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
+    assert 4.0 < length < 7.0
+
+
+def test_astar_returns_none_when_the_goal_is_walled_in() -> None:
+    walls = [
+        Obstacle("bench", 3.0 + dx, dy, yaw)
+        for dx, dy, yaw in (
+            (0, 1.0, 0),
+            (0, -1.0, 0),
+            (1.0, 0, math.pi / 2),
+            (-1.0, 0, math.pi / 2),
+        )
+    ]
+    grid = build_grid(footprints(walls, None), (-1.0, 6.0, -3.0, 3.0), inflation=0.45)
+    assert astar(grid, (0.0, 0.0), (3.0, 0.0)) is None
+
+
+def _simulate(path, goal_yaw, pose: Pose2D, steps: int = 3000, dt: float = 0.02):
+    """Integrate the commanded twist kinematically (a test double for a walking base)."""
+    lim = VelocityLimits()
+    for _ in range(steps):
+        tw, arrived = follow_path(pose, path, goal_yaw, lim)
+        if arrived:
+            return pose, True
+        assert abs(tw.vx) <= lim.vx + 1e-9 and abs(tw.vy) <= lim.vy + 1e-9
+        assert abs(tw.wz) <= lim.wz + 1e-9
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        pose = Pose2D(
+            pose.x + dt * (c * tw.vx - s * tw.vy),
+            pose.y + dt * (s * tw.vx + c * tw.vy),
+            pose.yaw + dt * tw.wz,
+        )
+    return pose, False
+
+
+def test_follower_reaches_the_goal_pose() -> None:
+    bench = Obstacle("bench", 2.0, 0.0, math.pi / 2)
+    grid = build_grid(footprints([bench], None), (-1.0, 5.0, -3.0, 3.0))
+    path = astar(grid, (0.0, 0.0), (4.0, 0.5))
+    pose, ok = _simulate(path, math.pi / 2, Pose2D(0.0, 0.0, math.pi))
+    assert ok
+    assert math.hypot(pose.x - 4.0, pose.y - 0.5) < 0.08
+    assert abs((pose.yaw - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi) < 0.08
+
+
+def test_follower_turns_in_place_when_facing_away() -> None:
+    tw, arrived = follow_path(Pose2D(0, 0, math.pi), [(0, 0), (3, 0)], None)
+    assert not arrived and tw.vx == 0.0 and abs(tw.wz) > 0

@@ -59,15 +59,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    """The main job. Until the mission lands it renders the picnic scene into a run folder."""
-    import time
+    """The main job: the mission demo (built-in picnic scenario, report + video in a run folder)."""
+    from binwalker.mission.cli import demo
 
-    run_dir = Path(args.out) / time.strftime("demo-%Y%m%d-%H%M%S")
-    run_dir.mkdir(parents=True, exist_ok=True)
-    ns = argparse.Namespace(scene="picnic", out=str(run_dir / "picnic.png"), seed=args.seed)
-    code = cmd_render(ns)
-    print(f"demo output in {run_dir}")
-    return code
+    return demo(args.out, seed=args.seed)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -103,9 +98,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true")
     p.add_argument("--seconds", type=float, default=3.0, help="simulated seconds per case")
     p.set_defaults(func=cmd_bench_sim)
+    p = groups["eval"].add_parser("cabinet", help="measure the cabinet mechanism on a test rig")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_eval_cabinet)
     for register in _extra_commands():
         register(groups)
     return parser
+
+
+def cmd_eval_cabinet(args: argparse.Namespace) -> int:
+    from binwalker.robot.cabinet_rig import measure_cabinet
+
+    _print(measure_cabinet(), args.json)
+    return 0
 
 
 def cmd_bench_sim(args: argparse.Namespace) -> int:

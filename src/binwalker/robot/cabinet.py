@@ -22,7 +22,8 @@ import numpy as np
 from binwalker.robot import constants as C
 
 WALL = 0.006  # ABS wall thickness [m]
-DOOR_HEIGHT = 0.20  # [m]
+ABS_FRICTION = 0.25
+DOOR_HEIGHT = 0.30  # [m]
 # Mass budget [kg]: body 1.75 + basket 0.45 + door 0.30 + handle 0.10 = 2.6
 MASS_BODY, MASS_BASKET, MASS_DOOR, MASS_HANDLE = 1.75, 0.45, 0.30, 0.10
 CABINET_RGBA = [0.10, 0.45, 0.25, 1.0]

@@ -70,7 +70,7 @@ class MissionConfig:
     station_tol: float = 0.08
     station_yaw_tol: float = 0.08
     inflation: float = 0.45  # robot radius + margin around obstacles on the map
-    station_inflation: float = 0.22  # around the station (the robot must stand next to it)
+    station_inflation: float = 0.15  # around the station (the robot must stand next to it)
     search_spacing: float = 1.4  # distance between the search route's rows
     search_margin: float = 0.8  # search area: map bounding box grown by this
     waypoint_tol: float = 0.35

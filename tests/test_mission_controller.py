@@ -1,0 +1,233 @@
+"""The mission controller against test doubles: a kinematic base that integrates the commanded
+twist, a perception double that reports items inside a camera-like field of view, and a
+manipulation double. These test the mission's logic (search, approach, grasp chain, retries,
+unloading, honest failure), not the physics."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from binwalker.mission.controller import MissionController, map_from_scene
+from binwalker.mission.interfaces import ArmGoal, ArmMotion, GraspSolution, ItemEstimate, Proprio
+from binwalker.mission.state_machine import State
+from binwalker.mission.tracks import TrackStatus
+from binwalker.robot import constants as C
+from binwalker.world.scene import Obstacle, Pose2D
+
+S = State
+
+
+def _linear(name: str, a: ArmGoal, b: ArmGoal, g0: float, g1: float, T: float = 0.6):
+    def sample(t: float):
+        s = min(max(t / T, 0.0), 1.0)
+        return (
+            a.q_arm + s * (b.q_arm - a.q_arm),
+            g0 + s * (g1 - g0),
+            a.height + s * (b.height - a.height),
+            a.pitch + s * (b.pitch - a.pitch),
+        )
+
+    return ArmMotion(name, T, sample)
+
+
+class FakeManipulator:
+    def __init__(self, misses: int = 0) -> None:
+        self.misses = misses
+        self.calls: list[str] = []
+        self.closed_on_item = False
+
+    def plan_grasp(self, item: ItemEstimate, q_arm: np.ndarray) -> GraspSolution:
+        self.calls.append("ik")
+        if not 0.55 <= item.p_base[0] <= 0.78 or abs(item.p_base[1]) > 0.1:
+            return GraspSolution(False, "out_of_reach")
+        q = C.ARM_REST_Q + 0.1
+        return GraspSolution(
+            True, "", ArmGoal(q, -0.05, 0.1), ArmGoal(q + 0.1, -0.08, 0.15), ArmGoal(q, -0.05, 0.1)
+        )
+
+    def move(self, a: ArmGoal, b: ArmGoal, gripper: float, name: str = "move") -> ArmMotion:
+        self.calls.append(name)
+        return _linear(name, a, b, gripper, gripper)
+
+    def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:
+        self.calls.append(name)
+        if name == "close-gripper":
+            self.closed_on_item = self.misses <= 0
+            self.misses -= 1
+        end = ArmGoal(C.ARM_REST_Q) if name == "rest-pose" else start
+        g1 = {"open-gripper": C.GRIPPER_Q_OPEN, "close-gripper": C.GRIPPER_Q_CLOSED}.get(
+            name, gripper
+        )
+        return _linear(name, start, end, gripper, g1)
+
+    def holding(self, q_gripper: float) -> bool:
+        return self.closed_on_item
+
+
+class KinematicWorld:
+    """Integrates the commanded twist; reports items in a 55 deg, 0.5-2.3 m field of view."""
+
+    def __init__(self, items: list[tuple[float, float]], pose: Pose2D) -> None:
+        self.items = [np.array([x, y, 0.0325]) for x, y in items]
+        self.gone = [False] * len(items)
+        self.x, self.y, self.yaw, self.t = pose.x, pose.y, pose.yaw, 0.0
+        self.rng = np.random.default_rng(0)
+
+    def proprio(self) -> Proprio:
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+        return Proprio(
+            self.t,
+            np.array([self.x, self.y, 0.34]),
+            self.yaw,
+            0.0,
+            0.0,
+            C.ARM_REST_Q.copy(),
+            0.0,
+            R,
+        )
+
+    def detections(self, pr: Proprio) -> list[ItemEstimate]:
+        out = []
+        for k, p in enumerate(self.items):
+            if self.gone[k]:
+                continue
+            pb = pr.world_to_base(p)
+            if 0.5 <= pb[0] <= 2.3 and abs(math.atan2(pb[1], pb[0])) < math.radians(27):
+                noisy = pb + self.rng.normal(0, 0.005, 3)
+                out.append(ItemEstimate("bottle_500ml", noisy, np.array([0.0, 1.0, 0.0]), 0.9))
+        return out
+
+    def step(self, twist_vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
+        c, s = math.cos(self.yaw), math.sin(self.yaw)
+        self.x += dt * (c * twist_vx - s * vy)
+        self.y += dt * (s * twist_vx + c * vy)
+        self.yaw += dt * wz
+        self.t += dt
+
+
+def _run(
+    mission: MissionController, world: KinematicWorld, manip: FakeManipulator | None, t_end: float
+):
+    k = 0
+    while world.t < t_end and not mission.finished:
+        pr = world.proprio()
+        if k % 4 == 0 and mission.wants_perception:
+            mission.on_detections(pr, None, world.detections(pr))
+        act = mission.tick(pr)
+        # an item disappears from view once it is loaded (it is in the cabinet)
+        if mission.state == S.OPEN_GRIPPER and manip is not None:
+            for tr in mission.tracks:
+                if tr is mission.target:
+                    j = int(
+                        np.argmin([np.linalg.norm(p[:2] - tr.p_world[:2]) for p in world.items])
+                    )
+                    world.gone[j] = True
+        world.step(act.base.vx, act.base.vy, act.base.wz)
+        k += 1
+
+
+OBSTACLES = (Obstacle("bench", 2.0, 1.2, 0.0), Obstacle("picnic_table", 2.6, -1.8, 0.0))
+STATION = Pose2D(4.5, 0.8, 0.0)
+
+
+def _mission(manip, can_walk=True, time_limit=400.0, **kw) -> MissionController:
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    return MissionController(
+        world,
+        manip,
+        time_limit_s=time_limit,
+        can_walk=can_walk,
+        walk_reason="no locomotion policy: cannot walk",
+        **kw,
+    )
+
+
+def test_collects_every_item_and_unloads_at_the_station() -> None:
+    manip = FakeManipulator(misses=1)
+    mission = _mission(manip)
+    world = KinematicWorld([(1.5, 0.1), (3.4, -0.4), (0.8, 2.2)], Pose2D())
+    _run(mission, world, manip, 400.0)
+    assert mission.state == S.DONE, mission.history[-3:]
+    assert [tr.status for tr in mission.tracks] == [TrackStatus.UNLOADED] * 3
+    assert sum(tr.attempts for tr in mission.tracks) == 4  # one missed grasp, retried
+    visited = [r.target for r in mission.history]
+    for s in (
+        "approach",
+        "ik",
+        "pre-grasp",
+        "grasp",
+        "verify",
+        "retreat",
+        "litter-loading",
+        "open-gripper",
+        "rest-pose",
+        "walk-to-station",
+        "box-reaching",
+        "close-gripper",
+        "box-opening",
+        "release",
+        "unload-rest-pose",
+        "done",
+    ):
+        assert s in visited
+    # at the station: beside it with the station on the robot's right (-y of the base)
+    pr = world.proprio()
+    rel = pr.world_to_base(np.array([STATION.x, STATION.y, 0.34]))
+    assert rel[1] == pytest.approx(-0.5, abs=0.1) and abs(rel[0]) < 0.1
+
+
+def test_without_walking_items_out_of_reach_fail_with_the_reason() -> None:
+    manip = FakeManipulator()
+    mission = _mission(manip, can_walk=False)
+    world = KinematicWorld([(1.5, 0.1)], Pose2D())
+    _run(mission, world, manip, 60.0)
+    assert mission.state == S.DONE
+    assert mission.tracks[0].status == TrackStatus.FAILED
+    assert "cannot walk" in mission.tracks[0].failure
+    assert any("cannot walk" in n for n in mission.notes)
+    assert world.x == 0.0 and world.y == 0.0  # never commanded a motion
+
+
+def test_item_within_reach_is_collected_without_walking_then_station_unreachable() -> None:
+    manip = FakeManipulator()
+    mission = _mission(manip, can_walk=False)
+    world = KinematicWorld([(0.62, 0.0)], Pose2D())
+    world.detections = lambda pr: (
+        [ItemEstimate("bottle_500ml", pr.world_to_base(world.items[0]), np.array([0.0, 1.0, 0.0]))]
+        if not world.gone[0]
+        else []
+    )
+    _run(mission, world, manip, 60.0)
+    assert mission.tracks[0].status == TrackStatus.LOADED
+    assert mission.state == S.ABORTED and "cannot walk" in mission.abort_reason
+
+
+def test_no_manipulation_fails_items_with_the_reason() -> None:
+    mission = _mission(None, manipulation_reason="no manipulation layer")
+    world = KinematicWorld([(1.5, 0.1)], Pose2D())
+    _run(mission, world, None, 120.0)
+    assert mission.tracks[0].status == TrackStatus.FAILED
+    assert "no manipulation layer" in mission.tracks[0].failure
+
+
+def test_time_limit_aborts_and_reports() -> None:
+    mission = _mission(FakeManipulator(), time_limit=5.0)
+    world = KinematicWorld([(4.0, 2.5)], Pose2D())
+    _run(mission, world, None, 10.0)
+    assert mission.state == S.ABORTED and "time limit" in mission.abort_reason
+    assert world.t == pytest.approx(5.0, abs=0.05)
+
+
+def test_mission_never_reads_ground_truth() -> None:
+    import inspect
+
+    import binwalker.mission.controller as ctrl
+    import binwalker.mission.tracks as tracks
+
+    for mod in (ctrl, tracks):
+        src = inspect.getsource(mod)
+        assert "litter_ground_truth" not in src and ".litter" not in src

@@ -231,3 +231,17 @@ def test_mission_never_reads_ground_truth() -> None:
     for mod in (ctrl, tracks):
         src = inspect.getsource(mod)
         assert "litter_ground_truth" not in src and ".litter" not in src
+
+
+def test_operator_drives_and_the_state_machine_grasps_on_its_own() -> None:
+    from binwalker.mission.teleop import ScriptedOperator, Segment
+
+    manip = FakeManipulator()
+    op = ScriptedOperator([Segment(3.0, vx=0.3), Segment(20.0), Segment(1.0, action="finish")])
+    mission = _mission(manip, operator=op)
+    world = KinematicWorld([(1.55, 0.0)], Pose2D())
+    _run(mission, world, manip, 40.0)
+    # the operator walked 0.9 m; the item came into the workspace and the chain ran by itself
+    assert world.x == pytest.approx(0.9, abs=0.05)
+    assert mission.tracks[0].status == TrackStatus.LOADED
+    assert mission.state == S.WALK_TO_STATION or mission.state == S.DONE

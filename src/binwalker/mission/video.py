@@ -12,7 +12,6 @@ import numpy as np
 
 from binwalker.robot import constants as C
 from binwalker.robot.camera import R_MJCAM_TO_OPTICAL
-from binwalker.runtime.render import Views
 from binwalker.world.scene import Scene
 
 
@@ -35,7 +34,12 @@ class VideoRecorder:
         self.model = scene.model
         self.mission = mission
         self.w, self.h = size
-        self.views = Views(scene.model, self.w, self.h)
+        # one renderer, shadows off: ~5x cheaper than the default on software GL
+        self.renderer = mujoco.Renderer(scene.model, self.h, self.w)
+        self.follow = mujoco.MjvCamera()
+        self.follow.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.follow.distance, self.follow.azimuth, self.follow.elevation = 3.0, 135.0, -28.0
+        self.base_body = scene.index.base_body
         self.cam = mujoco.mj_name2id(scene.model, mujoco.mjtObj.mjOBJ_CAMERA, C.CAMERA_NAME)
         fovy = float(np.deg2rad(scene.model.cam_fovy[self.cam]))
         f = self.h / 2 / np.tan(fovy / 2)
@@ -47,7 +51,8 @@ class VideoRecorder:
         self.frames = 0
 
     def frame(self, data: mujoco.MjData, loop) -> None:
-        third = self.views.third_person(data)
+        self.follow.lookat[:] = data.xpos[self.base_body] + np.array([0.3, 0.0, 0.0])
+        third = self._render(data, self.follow)
         onboard = None
         last = loop.last_frame
         if (
@@ -57,7 +62,7 @@ class VideoRecorder:
         ):
             onboard = cv2.resize(last.rgb, (self.w, self.h), interpolation=cv2.INTER_AREA)
         if onboard is None:
-            onboard = self.views.onboard_rgb(data)
+            onboard = self._render(data, C.CAMERA_NAME)
         onboard = np.ascontiguousarray(onboard)
         R_opt = data.cam_xmat[self.cam].reshape(3, 3) @ R_MJCAM_TO_OPTICAL
         pos = data.cam_xpos[self.cam]
@@ -92,6 +97,11 @@ class VideoRecorder:
         self.writer.append_data(img)
         self.frames += 1
 
+    def _render(self, data: mujoco.MjData, camera) -> np.ndarray:
+        self.renderer.update_scene(data, camera=camera)
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        return self.renderer.render()
+
     def close(self) -> None:
         self.writer.close()
-        self.views.close()
+        self.renderer.close()

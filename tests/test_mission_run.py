@@ -1,0 +1,87 @@
+"""End to end with the real scene and physics, using whatever subsystems exist; the report must
+say honestly which phases could not run."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import mujoco
+import pytest
+
+from binwalker.cli import main
+from binwalker.locomotion.interface import StandingLegs
+from binwalker.mission import scenario as scn
+from binwalker.mission.adapters import Subsystems
+from binwalker.mission.run import RunOptions, run_scenario
+from binwalker.mission.scoring import Scorer
+from binwalker.world.scene import build_scene
+
+
+def _standing_only(scene) -> Subsystems:
+    return Subsystems(
+        StandingLegs(scene.model, scene.index),
+        False,
+        "no locomotion policy: cannot walk",
+        None,
+        "no manipulation layer",
+        None,
+        None,
+        "no perception pipeline",
+    )
+
+
+def test_report_says_what_could_not_run() -> None:
+    sc = scn.builtin("demo_picnic")
+    scene = build_scene(sc.scene)
+    rep = run_scenario(sc, RunOptions(subsystems=_standing_only(scene)))
+    assert rep["total"] == 3 and rep["collected"] == 0 and rep["unloaded"] == 0
+    assert rep["falls"] == 0 and rep["final_state"] == "done"
+    assert any("cannot walk" in n for n in rep["notes"])
+    assert any("no perception" in n for n in rep["notes"])
+    assert all(it["failure"] == "never detected" for it in rep["items"])
+    assert rep["rates_hz"] == {
+        "physics": 500.0,
+        "control": 50.0,
+        "camera": 12.5,
+        "camera_frames": 0,
+    }
+    for key in ("items", "unloaded", "collected", "total", "sim_time_s", "wall_time_s", "falls"):
+        assert key in rep
+    json.dumps(rep)
+
+
+def test_scorer_counts_a_fall() -> None:
+    sc = scn.builtin("demo_picnic")
+    scene = build_scene(sc.scene)
+    data = mujoco.MjData(scene.model)
+    scene.reset(data)
+    scorer = Scorer(scene, data)
+    scorer.observe(0.0, data)
+    assert scorer.falls == 0
+    data.qpos[scene.index.base_qpos[3:]] = (math.cos(0.7), math.sin(0.7), 0.0, 0.0)  # 80 deg roll
+    mujoco.mj_forward(scene.model, data)
+    scorer.observe(0.1, data)
+    scorer.observe(0.2, data)
+    assert scorer.falls == 1
+
+
+def test_cli_run_rejects_a_bad_scenario(tmp_path, capsys) -> None:
+    bad = tmp_path / "bad.yaml"
+    text = scn.dump(scn.builtin("demo_picnic")).replace("terrain: flat", "terrain: lava")
+    bad.write_text(text)
+    assert main(["run", str(bad), "--json"]) == 2
+    err = capsys.readouterr().err
+    assert "terrain" in err and "flat" in err
+
+
+def test_cli_benchmark_rejects_an_unknown_suite(capsys) -> None:
+    assert main(["benchmark", "--suite", "easy"]) == 2
+    assert "picnic" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_cli_run_prints_a_json_report(capsys) -> None:
+    assert main(["run", "demo_picnic", "--json", "--time-limit", "5"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["total"] == 3

@@ -39,7 +39,14 @@ class FakeManipulator:
         self.calls: list[str] = []
         self.closed_on_item = False
 
-    def plan_grasp(self, item: ItemEstimate, q_arm: np.ndarray) -> GraspSolution:
+    def plan_grasp(
+        self,
+        item: ItemEstimate,
+        q_arm: np.ndarray,
+        base_height: float,
+        base_pitch: float,
+        allow_base: bool = True,
+    ) -> GraspSolution:
         self.calls.append("ik")
         if not 0.55 <= item.p_base[0] <= 0.78 or abs(item.p_base[1]) > 0.1:
             return GraspSolution(False, "out_of_reach")
@@ -48,9 +55,9 @@ class FakeManipulator:
             True, "", ArmGoal(q, -0.05, 0.1), ArmGoal(q + 0.1, -0.08, 0.15), ArmGoal(q, -0.05, 0.1)
         )
 
-    def move(self, a: ArmGoal, b: ArmGoal, gripper: float, name: str = "move") -> ArmMotion:
+    def move(self, a: ArmGoal, b: ArmGoal, g0: float, g1: float, name: str = "move") -> ArmMotion:
         self.calls.append(name)
-        return _linear(name, a, b, gripper, gripper)
+        return _linear(name, a, b, g0, g1)
 
     def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:
         self.calls.append(name)

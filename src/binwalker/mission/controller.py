@@ -488,7 +488,9 @@ class MissionController:
             None if self.target.axis_world is None else pr.R_world_base.T @ self.target.axis_world
         )
         item = ItemEstimate(self.target.kind, p_base, axis, 1.0)
-        self.ik = self.manip.plan_grasp(item, pr.q_arm)
+        self.ik = self.manip.plan_grasp(
+            item, pr.q_arm, float(pr.p_world[2] - pr.ground_z), pr.pitch
+        )
 
     def _enter_reposition(self, pr: Proprio) -> None:
         assert self.target is not None
@@ -510,33 +512,49 @@ class MissionController:
     def _enter_pre_grasp(self, pr: Proprio) -> None:
         assert self.manip is not None and self.ik is not None and self.ik.pre_grasp is not None
         self._start_motion(
-            self.manip.move(self.goal, self.ik.pre_grasp, C.GRIPPER_Q_OPEN, "pre-grasp"), pr
+            self.manip.move(
+                self.goal, self.ik.pre_grasp, self.gripper, self.ik.jaw_open, "pre-grasp"
+            ),
+            pr,
         )
 
     def _enter_grasp(self, pr: Proprio) -> None:
         assert self.manip is not None and self.ik is not None and self.ik.grasp is not None
         assert self.target is not None
         self.target.attempts += 1
-        descend = self.manip.move(self.goal, self.ik.grasp, C.GRIPPER_Q_OPEN, "descend")
-        close = self.manip.primitive("close-gripper", self.ik.grasp, C.GRIPPER_Q_OPEN)
+        grasp, lift = self.ik.grasp, self.ik.lift
+        # re-solve arm-only from the base height/pitch actually reached (tracking error)
+        p_base = self._target_base(pr)
+        axis_w = self.target.axis_world
+        item = ItemEstimate(
+            self.target.kind, p_base, None if axis_w is None else pr.R_world_base.T @ axis_w
+        )
+        fine = self.manip.plan_grasp(
+            item, pr.q_arm, float(pr.p_world[2] - pr.ground_z), pr.pitch, allow_base=False
+        )
+        if fine.ok and fine.grasp is not None:
+            hold = (self.goal.height, self.goal.pitch)
+            grasp = ArmGoal(fine.grasp.q_arm, *hold)
+            lift = ArmGoal(fine.lift.q_arm, *hold) if fine.lift is not None else lift
+            self.ik = GraspSolution(True, "", self.ik.pre_grasp, grasp, lift, self.ik.jaw_open)
+        descend = self.manip.move(self.goal, grasp, self.gripper, self.ik.jaw_open, "descend")
+        close = self.manip.primitive("close-gripper", grasp, self.ik.jaw_open)
         self._start_motion(sequence("grasp", [descend, close]), pr)
 
     def _enter_verify(self, pr: Proprio) -> None:
         assert self.manip is not None and self.ik is not None
         lift = self.ik.lift or self.ik.pre_grasp
         assert lift is not None
-        self._start_motion(self.manip.move(self.goal, lift, C.GRIPPER_Q_CLOSED, "lift"), pr)
+        self._start_motion(self.manip.move(self.goal, lift, self.gripper, self.gripper, "lift"), pr)
 
     def _enter_retreat(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("rest-pose", self.goal, C.GRIPPER_Q_CLOSED), pr)
+        self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
         self.ik, self.ik_ran = None, False
 
     def _enter_litter_loading(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(
-            self.manip.primitive("litter-loading", self.goal, C.GRIPPER_Q_CLOSED), pr
-        )
+        self._start_motion(self.manip.primitive("litter-loading", self.goal, self.gripper), pr)
 
     def _enter_open_gripper(self, pr: Proprio) -> None:
         assert self.manip is not None
@@ -561,7 +579,7 @@ class MissionController:
 
     def _enter_box_reaching(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("box-reaching", self.goal, C.GRIPPER_Q_OPEN), pr)
+        self._start_motion(self.manip.primitive("box-reaching", self.goal, self.gripper), pr)
 
     def _enter_close_gripper(self, pr: Proprio) -> None:
         assert self.manip is not None

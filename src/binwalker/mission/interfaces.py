@@ -79,6 +79,7 @@ class GraspSolution:
     pre_grasp: ArmGoal | None = None
     grasp: ArmGoal | None = None
     lift: ArmGoal | None = None
+    jaw_open: float = -1.2  # gripper opening for the approach [rad]
 
 
 @dataclass(frozen=True)

@@ -104,6 +104,7 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
         camera_period_s=opts.camera_period_s,
         observers=tuple(observers),
         ground_z=scene.ground_height,
+        arm_servo=_arm_servo(),
     )
     viewer = None
     if opts.viewer:
@@ -129,6 +130,15 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     scorer.observe(loop.t, data)
     wall = time.perf_counter() - wall0
     return build_report(scenario, mission, scorer, loop, wall, opts.video)
+
+
+def _arm_servo():
+    """The manipulation layer's gravity-compensated arm targets, if it has them."""
+    try:
+        from binwalker.manipulation.sim import apply_arm_targets
+    except ImportError:
+        return None
+    return apply_arm_targets
 
 
 def build_report(

@@ -60,6 +60,10 @@ class Brain(Protocol):
     def tick(self, proprio: Proprio) -> Actuation: ...
 
 
+# Writes arm (6) + gripper targets (7,) [rad] into data.ctrl (e.g. with gravity compensation).
+ArmServo = Callable[[mujoco.MjModel, mujoco.MjData, RobotIndex, np.ndarray], None]
+
+
 @dataclass
 class Observer:
     """A callback `fn(t, data, loop)` run every `period_s` of simulated time [s]."""
@@ -132,8 +136,10 @@ class RuntimeLoop:
         camera_period_s: float = 0.08,
         observers: tuple[Observer, ...] = (),
         ground_z: Callable[[float, float], float] | None = None,
+        arm_servo: ArmServo | None = None,
     ) -> None:
         self.model, self.data, self.idx = model, data, idx
+        self.arm_servo = arm_servo
         self.legs, self.brain = legs, brain
         self.camera, self.perceiver = camera, perceiver
         dt = float(model.opt.timestep)
@@ -196,10 +202,13 @@ class RuntimeLoop:
         t0 = self._clock("mission", t0)
         self.legs.set_command(act.base)
         self.legs.update(data)
-        if act.q_arm is not None and idx.arm_ctrl is not None:
-            data.ctrl[idx.arm_ctrl] = act.q_arm
-        if act.q_gripper is not None and idx.gripper_ctrl is not None:
-            data.ctrl[idx.gripper_ctrl] = act.q_gripper
+        if self.arm_servo is not None and act.q_arm is not None and act.q_gripper is not None:
+            self.arm_servo(self.model, data, idx, np.append(act.q_arm, act.q_gripper))
+        else:
+            if act.q_arm is not None and idx.arm_ctrl is not None:
+                data.ctrl[idx.arm_ctrl] = act.q_arm
+            if act.q_gripper is not None and idx.gripper_ctrl is not None:
+                data.ctrl[idx.gripper_ctrl] = act.q_gripper
         t0 = self._clock("legs", t0)
         for _ in range(self.control_decimation):
             mujoco.mj_step(self.model, data)

@@ -32,6 +32,7 @@ import mujoco
 import numpy as np
 
 from binwalker.manipulation.reduced_model import (
+    ENV_GEOMS,
     ReducedModel,
     base_to_ground,
     build_reduced_model,
@@ -94,6 +95,7 @@ class IKConfig:
     min_dist_ground: float = 0.002  # [m], jaw tips may come close to the ground
     min_dist_body: float = 0.01  # [m] to trunk, cabinet, handle, camera
     solver: str = "daqp"
+    avoid: tuple[str, ...] = ENV_GEOMS  # environment geoms the arm keeps away from
     height_range: tuple[float, float] = (C.NOMINAL_BASE_HEIGHT - 0.10, C.NOMINAL_BASE_HEIGHT + 0.05)
     pitch_range: tuple[float, float] = (-0.30, 0.30)
 
@@ -164,12 +166,15 @@ class ArmIK:
         self.posture_task = mink.PostureTask(model, cost=cost)
         self.tasks = [self.frame_task, self.posture_task]
         ground = self.reduced.ground_geom
-        bodies = [g for g in self.reduced.env_geoms if g != ground]
+        unknown = set(cfg.avoid) - set(ENV_GEOMS)
+        if unknown:
+            raise ValueError(f"IKConfig.avoid has unknown geoms {sorted(unknown)}; use {ENV_GEOMS}")
+        bodies = [model.geom(n).id for n in cfg.avoid if n != "ik_ground"]
         self.limits: list[mink.Limit] = [
             mink.ConfigurationLimit(model),
             mink.CollisionAvoidanceLimit(
                 model,
-                [(list(self.reduced.arm_geoms), [ground])],
+                [(list(self.reduced.arm_geoms), [ground] if "ik_ground" in cfg.avoid else [])],
                 minimum_distance_from_collisions=cfg.min_dist_ground,
                 collision_detection_distance=0.05,
             ),

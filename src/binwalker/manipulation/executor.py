@@ -1,0 +1,257 @@
+"""Grasp executor: a state machine stepped in simulated time that picks an item and loads it.
+
+States (`GRASP_STATES`, in order): plan -> reach -> settle -> descend -> close -> verify ->
+lift -> load -> release -> rest -> done; any state may go to `failed` (with `failure`).
+
+- plan: grasp plan (`plan_grasp`) and IK for the grasp with base height and pitch free; the
+  pre-grasp and lift poses with the base fixed at the grasp's. IK failure -> failed.
+- reach: arm to the pre-grasp, jaws open, while the base goes to the IK's height and pitch.
+- settle: wait for the base, then re-solve grasp / pre-grasp / lift (arm only) from the
+  measured base pose: the legs do not reach the commanded height exactly.
+- descend, close (squeeze target), verify (gripper joint: closed on air -> failed), lift,
+  load (`litter-loading`, base back to nominal), release (`open-gripper`), rest (`rest-pose`).
+
+Use (the runtime loop, every control step)::
+
+    ex = GraspExecutor(kind, item_pos_world, item_axis_world)
+    cmd = ex.update(dt, robot_obs(data, idx))       # -> ManipulationCommand
+    apply_arm_targets(model, data, idx, cmd.q)      # arm PD + gripper
+    legs.set_command(BaseCommand(height=cmd.base_height_offset, pitch=cmd.base_pitch))
+
+The item pose is given once in the world frame (from perception); the executor expresses it in
+the IK's ground frame through the measured base pose at each (re-)plan.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from binwalker.manipulation.grasp import (
+    SQUEEZE_TARGET,
+    GraspPlan,
+    grasp_holds_item,
+    plan_grasp,
+    top_down_seed,
+)
+from binwalker.manipulation.ik import ArmIK, IKResult, IKState, default_ik
+from binwalker.manipulation.primitives import PrimitiveRunner, make_primitive
+from binwalker.manipulation.sim import RobotObs
+from binwalker.manipulation.trajectory import JointTrajectory, Keyframe
+from binwalker.robot import constants as C
+
+GRASP_STATES: tuple[str, ...] = (
+    "plan",
+    "reach",
+    "settle",
+    "descend",
+    "close",
+    "verify",
+    "lift",
+    "load",
+    "release",
+    "rest",
+    "done",
+    "failed",
+)
+SETTLE_TIME = 0.4  # [s] minimum wait for the base after the reach
+SETTLE_TOL = 0.004  # [m] base height within this of its value 0.1 s earlier
+
+
+@dataclass(frozen=True)
+class ManipulationCommand:
+    """Targets for one control step: arm (6) + gripper [rad] as `q` (7,), and the base pose
+    for the leg controller: height offset from C.NOMINAL_BASE_HEIGHT [m], pitch [rad]."""
+
+    q: np.ndarray
+    base_height_offset: float
+    base_pitch: float
+
+
+class GraspExecutor:
+    """Pick one item (`kind`, centre `pos_world` [m], axis `axis_world` or None) and load it."""
+
+    def __init__(
+        self,
+        kind: str,
+        pos_world: np.ndarray,
+        axis_world: np.ndarray | None,
+        ik: ArmIK | None = None,
+        base_offset_bias: float = 0.0,
+    ) -> None:
+        self.kind = kind
+        self.pos_world = np.asarray(pos_world, float)
+        self.axis_world = None if axis_world is None else np.asarray(axis_world, float)
+        self.ik = ik or default_ik()
+        # The IK's heights are absolute; a leg controller that stands `bias` [m] above the
+        # height it is commanded (StandingLegs: -0.0125 m) gets the offset minus the bias.
+        self.base_offset_bias = base_offset_bias
+        self.state = "plan"
+        self.failure = ""
+        self.t = 0.0
+        self.t_state = 0.0
+        self.log: list[tuple[float, str]] = [(0.0, "plan")]
+        self.plan: GraspPlan | None = None
+        self.ik_grasp: IKResult | None = None
+        self._traj: JointTrajectory | None = None
+        self._runner: PrimitiveRunner | None = None
+        self._q_cmd: np.ndarray | None = None
+        self._base = (C.NOMINAL_BASE_HEIGHT, 0.0)
+        self._q_grasp = self._q_pre = self._q_lift = None
+        self._h_hist: list[float] = []
+        self.ik_solve_ms: list[float] = []
+
+    # --- helpers ---------------------------------------------------------------------------
+    @property
+    def done(self) -> bool:
+        return self.state in ("done", "failed")
+
+    def _go(self, state: str) -> None:
+        self.state = state
+        self.t_state = 0.0
+        self.log.append((self.t, state))
+
+    def _fail(self, reason: str) -> None:
+        self.failure = reason
+        self._go("failed")
+
+    def _plan_here(self, obs: RobotObs) -> GraspPlan:
+        c = obs.world_to_ground(self.pos_world)
+        a = None if self.axis_world is None else obs.world_dir_to_ground(self.axis_world)
+        return plan_grasp(self.kind, c, a)
+
+    def _solve(self, target, obs: RobotObs, q_arm: np.ndarray, allow_base: bool) -> IKResult:
+        assert self.plan is not None
+        seed = top_down_seed(self.plan.centre, self.plan.yaw)
+        state = IKState(obs.base_height, obs.base_pitch, q_arm)
+        res = self.ik.solve(target, state, allow_base=allow_base, seeds=(seed,))
+        self.ik_solve_ms.append(res.solve_ms)
+        return res
+
+    def _start_traj(self, q_to: np.ndarray, gripper: float, speed: float, hold: float = 0.0):
+        assert self._q_cmd is not None
+        kf = Keyframe(q_arm=q_to, gripper=gripper, speed_scale=speed, hold=hold, min_time=0.4)
+        self._traj = JointTrajectory(self._q_cmd, (kf,))
+        self._t_traj = 0.0
+
+    def _step_traj(self, dt: float) -> bool:
+        assert self._traj is not None
+        self._t_traj += dt
+        self._q_cmd = self._traj.sample(self._t_traj)[0]
+        return self._t_traj >= self._traj.duration
+
+    def _start_primitive(self, name: str) -> None:
+        assert self._q_cmd is not None
+        opening = self.plan.jaw_open if self.plan is not None else C.GRIPPER_Q_OPEN
+        self._runner = PrimitiveRunner(make_primitive(name, self._q_cmd, opening), name)
+
+    def _command(self) -> ManipulationCommand:
+        assert self._q_cmd is not None
+        h, pitch = self._base
+        return ManipulationCommand(
+            self._q_cmd.copy(), h - C.NOMINAL_BASE_HEIGHT - self.base_offset_bias, pitch
+        )
+
+    # --- the state machine --------------------------------------------------------------------
+    def update(self, dt: float, obs: RobotObs) -> ManipulationCommand:
+        """Advance by dt [s] of simulated time given the robot state; returns the targets."""
+        if self._q_cmd is None:
+            self._q_cmd = np.concatenate([obs.q_arm, [obs.gripper]])
+            self._base = (obs.base_height, obs.base_pitch)
+        self.t += dt
+        self.t_state += dt
+        s = self.state
+        if s == "plan":
+            self._do_plan(obs)
+        elif s == "reach":
+            assert self.plan is not None and self._q_pre is not None
+            if self._step_traj(dt):
+                self._go("settle")
+        elif s == "settle":
+            self._h_hist.append(obs.base_height)
+            n = int(0.1 / max(dt, 1e-6))
+            if self.t_state >= SETTLE_TIME and len(self._h_hist) > n:
+                if abs(self._h_hist[-1] - self._h_hist[-1 - n]) < SETTLE_TOL:
+                    self._replan(obs)
+        elif s == "descend":
+            if self._step_traj(dt):
+                self._start_traj(self._q_cmd[:6], SQUEEZE_TARGET, 1.0, hold=0.3)
+                self._go("close")
+        elif s == "close":
+            if self._step_traj(dt):
+                self._go("verify")
+        elif s == "verify":
+            if not grasp_holds_item(obs.gripper):
+                self._fail(f"grasp failed: gripper closed on air ({obs.gripper:.2f} rad)")
+            else:
+                assert self._q_lift is not None
+                self._start_traj(self._q_lift, SQUEEZE_TARGET, 0.4)
+                self._go("lift")
+        elif s == "lift":
+            if self._step_traj(dt):
+                if not grasp_holds_item(obs.gripper):
+                    self._fail(f"item lost while lifting (gripper {obs.gripper:.2f} rad)")
+                else:
+                    self._base = (C.NOMINAL_BASE_HEIGHT + self.base_offset_bias, 0.0)
+                    self._start_primitive("litter-loading")
+                    self._go("load")
+        elif s in ("load", "release", "rest"):
+            assert self._runner is not None
+            self._q_cmd = self._runner.step(dt)
+            if self._runner.done:
+                if s == "load":
+                    if not grasp_holds_item(obs.gripper):
+                        self._fail(f"item lost while loading (gripper {obs.gripper:.2f} rad)")
+                    else:
+                        self._start_primitive("open-gripper")
+                        self._go("release")
+                elif s == "release":
+                    self._start_primitive("rest-pose")
+                    self._go("rest")
+                else:
+                    self._go("done")
+        return self._command()
+
+    def _do_plan(self, obs: RobotObs) -> None:
+        try:
+            self.plan = self._plan_here(obs)
+        except ValueError as exc:
+            self._fail(f"grasp planning failed: {exc}")
+            return
+        res = self._solve(self.plan.grasp, obs, obs.q_arm, allow_base=True)
+        self.ik_grasp = res
+        if not res.success:
+            self._fail(f"grasp pose unreachable ({res.reason}): {res.message}")
+            return
+        fixed = IKState(res.base_height, res.base_pitch, res.q_arm)
+        pre = self.ik.solve(self.plan.pregrasp, fixed, allow_base=False)
+        lift = self.ik.solve(self.plan.lift, fixed, allow_base=False)
+        self.ik_solve_ms += [pre.solve_ms, lift.solve_ms]
+        if not pre.success or not lift.success:
+            bad = pre if not pre.success else lift
+            self._fail(f"pre-grasp/lift unreachable ({bad.reason}): {bad.message}")
+            return
+        self._q_grasp, self._q_pre, self._q_lift = res.q_arm, pre.q_arm, lift.q_arm
+        self._base = (res.base_height, res.base_pitch)
+        self._start_traj(pre.q_arm, self.plan.jaw_open, 0.6)
+        self._go("reach")
+
+    def _replan(self, obs: RobotObs) -> None:
+        """Re-solve descent and lift from the measured base pose (arm only)."""
+        self.plan = self._plan_here(obs)
+        res = self._solve(self.plan.grasp, obs, self._q_grasp, allow_base=False)
+        if not res.success:
+            self._fail(
+                f"grasp pose unreachable from the settled base ({res.reason}): {res.message}"
+            )
+            return
+        state = IKState(obs.base_height, obs.base_pitch, res.q_arm)
+        lift = self.ik.solve(self.plan.lift, state, allow_base=False)
+        self.ik_solve_ms.append(lift.solve_ms)
+        if not lift.success:
+            self._fail(f"lift unreachable from the settled base ({lift.reason}): {lift.message}")
+            return
+        self._q_grasp, self._q_lift = res.q_arm, lift.q_arm
+        self._start_traj(res.q_arm, self.plan.jaw_open, 0.3)
+        self._go("descend")

@@ -1,0 +1,177 @@
+"""Grasp planning maths (pure functions) and grasp verification from the gripper joint.
+
+Gripper geometry (`binwalker.robot.z1`): the jaws close along link06 z; the fixed jaw's inner
+face is the plane z6 = JAW_FACE_Z, its pad spans x6 = 0.10 .. 0.20 m; the tool site is at
+x6 = 0.15 m. A top-down grasp points x6 straight down, aligns y6 with the item's axis (so the
+jaws close across it), and places the tool so that the item centre ends between the jaws:
+at x6 = s_c (the fixed jaw tip `tip_clearance` above the ground) and z6 = JAW_FACE_Z + width/2
++ `side_margin` (the moving jaw then pushes the item the last `side_margin` onto the fixed jaw).
+
+The axis sign is ambiguous (a and -a are the same item); the plan takes the sign whose y6 is
+closest to the arm's natural wrist orientation at that azimuth, i.e. the smaller wrist turn.
+Items without an axis (cups) get a centroid grasp at the natural wrist orientation.
+
+All positions are in the IK's `ground` frame (see `reduced_model`): origin on the ground under
+the base, z up, x along the heading.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from binwalker.manipulation.ik import ToolTarget
+from binwalker.robot import constants as C
+from binwalker.robot.z1 import JAW_FACE_Z, TOOL_POS_LINK6
+from binwalker.world.litter import litter_spec
+
+FIXED_JAW_TIP_X6 = 0.20  # [m] along link06 x
+TIP_CLEARANCE = 0.008  # [m] fixed-jaw tip above the ground at the grasp
+SIDE_MARGIN = 0.008  # [m] gap between the item and the fixed jaw during the descent
+PREGRASP_HEIGHT = 0.12  # [m] above the grasp pose
+LIFT_HEIGHT = 0.15  # [m] above the grasp pose
+JAW_OPEN_NARROW = -1.2  # [rad] opening for items up to 70 mm wide
+JAW_OPEN_WIDE = -1.5  # [rad] for wider items
+CLOSED_ON_AIR = -0.15  # [rad]: a gripper joint above this after closing holds nothing
+SQUEEZE_TARGET = 0.1  # [rad] closing target (past closed, for a squeeze)
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    """A top-down grasp: tool targets (ground frame), jaw opening and the item geometry.
+
+    centre: item centre [m]; axis: unit horizontal axis or None (centroid grasp);
+    width: item extent across the jaws [m]; yaw: azimuth of link06 y [rad];
+    wrist_turn: rotation of link06 about its x from the natural orientation [rad].
+    """
+
+    kind: str
+    centre: np.ndarray
+    axis: np.ndarray | None
+    width: float
+    yaw: float
+    wrist_turn: float
+    R_tool: np.ndarray
+    pregrasp: ToolTarget
+    grasp: ToolTarget
+    lift: ToolTarget
+    jaw_open: float
+
+
+def natural_yaw(c_ground: np.ndarray) -> float:
+    """Azimuth [rad] of link06 y for a top-down tool with joint6 = 0 reaching `c_ground`.
+
+    With joint5 = 0 the wrist keeps link06 y perpendicular to the arm's vertical plane, whose
+    azimuth is that of the item seen from joint1's axis.
+    """
+    mount = C.ARM_MOUNT_POS_BASE
+    q1 = np.arctan2(c_ground[1] - mount[1], c_ground[0] - mount[0])
+    return float(q1 + np.pi / 2)
+
+
+def wrap(angle: float) -> float:
+    """Angle wrapped to [-pi, pi) [rad]."""
+    return float((angle + np.pi) % (2 * np.pi) - np.pi)
+
+
+def grasp_yaw(c_ground: np.ndarray, axis_ground: np.ndarray | None) -> tuple[float, float]:
+    """(yaw of link06 y, wrist turn) [rad] for an item at `c_ground` with axis `axis_ground`.
+
+    The axis is projected onto the ground plane; of its two signs the one needing the smaller
+    wrist turn (|turn| <= pi/2) is used. No axis, or a (near) vertical one: the natural yaw.
+    """
+    nat = natural_yaw(c_ground)
+    if axis_ground is None:
+        return nat, 0.0
+    a = np.asarray(axis_ground, float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ValueError(f"axis must be a finite (3,) vector or None, got {axis_ground!r}")
+    horiz = float(np.hypot(a[0], a[1]))
+    if horiz < 0.2 * max(float(np.linalg.norm(a)), 1e-12):
+        return nat, 0.0  # (near) vertical axis: grasp about the centroid
+    yaw = float(np.arctan2(a[1], a[0]))
+    turn = wrap(yaw - nat)
+    if abs(turn) > np.pi / 2:
+        yaw, turn = wrap(yaw + np.pi), wrap(turn + np.pi)
+    return yaw, turn
+
+
+def top_down_rotation(yaw: float) -> np.ndarray:
+    """Tool rotation (columns = link06 x, y, z in the ground frame): x down, y at `yaw`."""
+    x6 = np.array([0.0, 0.0, -1.0])
+    y6 = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    return np.column_stack([x6, y6, np.cross(x6, y6)])
+
+
+def item_width(kind: str) -> float:
+    """Extent of item `kind` across the jaws for a top-down grasp [m]."""
+    ls = litter_spec(kind)
+    return float(ls.diameter)
+
+
+def plan_grasp(
+    kind: str,
+    c_ground: np.ndarray,
+    axis_ground: np.ndarray | None,
+    ground_z: float = 0.0,
+    tip_clearance: float = TIP_CLEARANCE,
+    side_margin: float = SIDE_MARGIN,
+) -> GraspPlan:
+    """Top-down grasp of an item of `kind` centred at `c_ground` [m] with axis `axis_ground`.
+
+    ground_z: ground height under the item [m]. Items whose type has no axis (cups) get a
+    centroid grasp whatever `axis_ground` says.
+    """
+    c = np.asarray(c_ground, float)
+    if c.shape != (3,) or not np.all(np.isfinite(c)):
+        raise ValueError(f"c_ground must be a finite (3,) position [m], got {c_ground!r}")
+    ls = litter_spec(kind)
+    axis = None if not ls.has_axis or axis_ground is None else np.asarray(axis_ground, float)
+    yaw, turn = grasp_yaw(c, axis)
+    R = top_down_rotation(yaw)
+    width = item_width(kind)
+    tool_z = ground_z + tip_clearance + (FIXED_JAW_TIP_X6 - TOOL_POS_LINK6[0])
+    s_c = TOOL_POS_LINK6[0] + tool_z - c[2]  # item centre along link06 x
+    centre_l6 = np.array([s_c, 0.0, JAW_FACE_Z + width / 2 + side_margin])
+    tool_l6 = np.asarray(TOOL_POS_LINK6)
+    p_grasp = c - R @ (centre_l6 - tool_l6)
+    up = np.array([0.0, 0.0, 1.0])
+    if axis is not None:
+        h = np.array([axis[0], axis[1], 0.0])
+        axis = h / np.linalg.norm(h) if np.linalg.norm(h) > 1e-9 else None
+    return GraspPlan(
+        kind=kind,
+        centre=c,
+        axis=axis,
+        width=width,
+        yaw=yaw,
+        wrist_turn=turn,
+        R_tool=R,
+        pregrasp=ToolTarget(p_grasp + PREGRASP_HEIGHT * up, R),
+        grasp=ToolTarget(p_grasp, R),
+        lift=ToolTarget(p_grasp + LIFT_HEIGHT * up, R),
+        jaw_open=JAW_OPEN_NARROW if width <= 0.07 else JAW_OPEN_WIDE,
+    )
+
+
+def top_down_seed(c_ground: np.ndarray, yaw: float) -> np.ndarray:
+    """An arm pose (6,) [rad] pointing the tool down towards `c_ground` with link06 y at `yaw`.
+
+    Used to seed the IK; joint2 + joint3 + joint4 = pi/2 makes link06 x vertical.
+    """
+    mount = C.ARM_MOUNT_POS_BASE
+    q1 = float(np.arctan2(c_ground[1] - mount[1], c_ground[0] - mount[0]))
+    q2, q3 = 2.9, -1.6
+    q6 = wrap(q1 + np.pi / 2 - yaw)
+    q = np.array([q1, q2, q3, np.pi / 2 - q2 - q3, 0.0, q6])
+    return np.clip(q, C.ARM_Q_LOWER, C.ARM_Q_UPPER)
+
+
+def grasp_holds_item(gripper_q: float, threshold: float = CLOSED_ON_AIR) -> bool:
+    """True when the closed gripper stopped on something (joint below `threshold` [rad]).
+
+    Closed on air the moving jaw reaches the fixed one (q ~ 0); on a 30-90 mm item it stops
+    between about -0.3 and -1.3 rad.
+    """
+    return bool(gripper_q < threshold)

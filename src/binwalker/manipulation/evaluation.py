@@ -176,3 +176,53 @@ def eval_grasp(trials: int, seed: int = 0, unload_trials: int | None = None) -> 
     result["cabinet_pos_base"] = [float(v) for v in cabinet_model.CABINET_POS_BASE]
     result["wall_s"] = round(time.perf_counter() - t0, 1)
     return result
+
+
+def bench_ik(step_xy: float = 0.05, n_yaw: int = 8, kind: str = "bottle_500ml") -> dict:
+    """IK speed and reach over a grid of item poses on the ground in front of the robot.
+
+    Grid: x 0.3..0.9 m, y -0.4..0.4 m (both every `step_xy`), `n_yaw` yaws over [0, pi) (an
+    axis and its opposite are the same item). Each pose: a grasp plan, then `ArmIK.solve` with
+    base height and pitch free and with the arm only, from the standing pose and the rest arm.
+    """
+    ik = ArmIK()
+    h0 = C.NOMINAL_BASE_HEIGHT - 0.0125
+    z = litter_spec(kind).rest_height
+    xs = np.round(np.arange(0.3, 0.9 + 1e-9, step_xy), 4)
+    ys = np.round(np.arange(-0.4, 0.4 + 1e-9, step_xy), 4)
+    yaws = np.arange(n_yaw) * np.pi / n_yaw
+    times, conv_times = [], []
+    reach = {True: 0, False: 0}
+    reasons: dict[str, int] = {}
+    n = 0
+    for x in xs:
+        for y in ys:
+            for yaw in yaws:
+                n += 1
+                plan = plan_grasp(
+                    kind, np.array([x, y, z]), np.array([np.cos(yaw), np.sin(yaw), 0])
+                )
+                seed = top_down_seed(plan.centre, plan.yaw)
+                for allow_base in (True, False):
+                    res = ik.solve(
+                        plan.grasp, IKState(h0, 0.0, C.ARM_REST_Q), allow_base, seeds=(seed,)
+                    )
+                    times.append(res.solve_ms)
+                    if res.success:
+                        conv_times.append(res.solve_ms)
+                        reach[allow_base] += 1
+                    elif allow_base:
+                        reasons[res.reason] = reasons.get(res.reason, 0) + 1
+    return {
+        "poses": n,
+        "solves": len(times),
+        "solve_ms_median": round(float(np.median(times)), 3),
+        "solve_ms_p95": round(float(np.percentile(times, 95)), 3),
+        "converged_solve_ms_median": round(float(np.median(conv_times)), 3) if conv_times else None,
+        "reach_rate_with_base": round(reach[True] / n, 4),
+        "reach_rate_arm_only": round(reach[False] / n, 4),
+        "failure_reasons_with_base": reasons,
+        "grid": {"x": [0.3, 0.9], "y": [-0.4, 0.4], "step_m": step_xy, "yaws": n_yaw},
+        "standing_height_m": h0,
+        "cabinet_pos_base": [float(v) for v in cabinet_model.CABINET_POS_BASE],
+    }

@@ -92,7 +92,7 @@ def grasp_yaw(c_ground: np.ndarray, axis_ground: np.ndarray | None) -> tuple[flo
         return nat, 0.0  # (near) vertical axis: grasp about the centroid
     yaw = float(np.arctan2(a[1], a[0]))
     turn = wrap(yaw - nat)
-    if abs(turn) > np.pi / 2:
+    if not -np.pi / 2 + 1e-9 < turn <= np.pi / 2 + 1e-9:  # ties (exactly 90 deg) turn +
         yaw, turn = wrap(yaw + np.pi), wrap(turn + np.pi)
     return yaw, turn
 

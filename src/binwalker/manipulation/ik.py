@@ -45,6 +45,8 @@ FAIL_JOINT_LIMIT = "joint_limit"
 FAIL_COLLISION = "collision"
 FAIL_SOLVER = "solver_failed"
 FAIL_BAD_INPUT = "bad_input"
+# Shoulder (joint2 axis) to tool site with the arm straight: 0.35 + 0.225 + 0.07 + 0.049 + 0.15 [m].
+MAX_REACH = 0.84
 
 
 @dataclass(frozen=True)
@@ -204,7 +206,7 @@ class ArmIK:
         seeds: tuple[np.ndarray, ...] = (),
         posture_q_arm: np.ndarray | None = None,
     ) -> IKResult:
-        """Solve for `target` from `state`; tries the state's arm pose, then each seed (6,).
+        """Solve for `target` from `state`; tries each seed (6,), then the state's arm pose.
 
         allow_base=False freezes height and pitch at the state's values (arm-only IK).
         posture_q_arm: arm posture the regulariser pulls towards (default: the start pose).
@@ -230,7 +232,7 @@ class ArmIK:
         )
         best: tuple[np.ndarray, float, float, int] | None = None
         iters_total = 0
-        for k, q_seed_arm in enumerate((q_start[2:], *seeds)):
+        for k, q_seed_arm in enumerate((*seeds, q_start[2:])):
             q0 = q_start.copy()
             q0[2:] = np.clip(q_seed_arm, self._lower[2:], self._upper[2:])
             posture = q0.copy()
@@ -312,6 +314,11 @@ class ArmIK:
         shoulder = base_to_ground(C.ARM_MOUNT_POS_BASE + np.array([0, 0, 0.1035]), q[0], q[1])
         reach = float(np.linalg.norm(target.p_ground - shoulder))
         err = f"tool error {pe * 1000:.1f} mm / {np.rad2deg(oe):.1f} deg"
+        if reach > MAX_REACH:
+            return (
+                FAIL_OUT_OF_REACH,
+                f"{err}: target {reach:.3f} m from the shoulder (> {MAX_REACH} m)",
+            )
         if close:
             return FAIL_COLLISION, f"{err}: blocked by collision avoidance ({', '.join(close)})"
         if reach > 0.70 or (at_limit and pe > self.cfg.success_pos):

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from binwalker.mission.controller import MissionController, map_from_scene
-from binwalker.mission.interfaces import ArmGoal, ArmMotion, GraspSolution, ItemEstimate, Proprio
+from binwalker.mission.interfaces import GRASP_PHASES, ArmGoal, ArmMotion, ItemEstimate, Proprio
 from binwalker.mission.state_machine import State
 from binwalker.mission.tracks import TrackStatus
 from binwalker.robot import constants as C
@@ -33,45 +33,56 @@ def _linear(name: str, a: ArmGoal, b: ArmGoal, g0: float, g1: float, T: float = 
     return ArmMotion(name, T, sample)
 
 
+class FakeSession:
+    """Steps through the grasp phases, 0.6 s each; plans from the item's base-frame position."""
+
+    def __init__(self, owner: FakeManipulator, p_world: np.ndarray) -> None:
+        self.owner, self.p_world = owner, p_world
+        self.phase, self.failure, self.failure_kind = "ik", "", ""
+        self.gripper = C.GRIPPER_Q_CLOSED
+        self.t_phase = 0.0
+
+    def _fail(self, kind: str, why: str) -> None:
+        self.phase, self.failure_kind, self.failure = "failed", kind, why
+
+    def update(self, dt: float, pr: Proprio) -> ArmGoal:
+        if self.phase == "ik":
+            p = pr.world_to_base(self.p_world)
+            self.owner.calls.append("ik")
+            if not 0.55 <= p[0] <= 0.78 or abs(p[1]) > 0.1:
+                self._fail("ik", "out_of_reach")
+            else:
+                self.phase = "pre-grasp"
+            return ArmGoal(C.ARM_REST_Q.copy())
+        if self.phase in ("failed", "done"):
+            return ArmGoal(C.ARM_REST_Q.copy())
+        self.t_phase += dt
+        if self.t_phase >= 0.6:
+            self.t_phase = 0.0
+            self.owner.calls.append(self.phase)
+            if self.phase == "verify" and self.owner.misses > 0:
+                self.owner.misses -= 1
+                self._fail("missed", "grasp failed: gripper closed on air")
+                return ArmGoal(C.ARM_REST_Q.copy())
+            self.phase = GRASP_PHASES[GRASP_PHASES.index(self.phase) + 1]
+        return ArmGoal(C.ARM_REST_Q + 0.1, -0.05, 0.1)
+
+
 class FakeManipulator:
     def __init__(self, misses: int = 0) -> None:
         self.misses = misses
         self.calls: list[str] = []
-        self.closed_on_item = False
 
-    def plan_grasp(
-        self,
-        item: ItemEstimate,
-        q_arm: np.ndarray,
-        base_height: float,
-        base_pitch: float,
-        allow_base: bool = True,
-    ) -> GraspSolution:
-        self.calls.append("ik")
-        if not 0.55 <= item.p_base[0] <= 0.78 or abs(item.p_base[1]) > 0.1:
-            return GraspSolution(False, "out_of_reach")
-        q = C.ARM_REST_Q + 0.1
-        return GraspSolution(
-            True, "", ArmGoal(q, -0.05, 0.1), ArmGoal(q + 0.1, -0.08, 0.15), ArmGoal(q, -0.05, 0.1)
-        )
-
-    def move(self, a: ArmGoal, b: ArmGoal, g0: float, g1: float, name: str = "move") -> ArmMotion:
-        self.calls.append(name)
-        return _linear(name, a, b, g0, g1)
+    def start_grasp(self, kind: str, p_world: np.ndarray, axis_world) -> FakeSession:
+        return FakeSession(self, p_world)
 
     def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:
         self.calls.append(name)
-        if name == "close-gripper":
-            self.closed_on_item = self.misses <= 0
-            self.misses -= 1
         end = ArmGoal(C.ARM_REST_Q) if name == "rest-pose" else start
         g1 = {"open-gripper": C.GRIPPER_Q_OPEN, "close-gripper": C.GRIPPER_Q_CLOSED}.get(
             name, gripper
         )
         return _linear(name, start, end, gripper, g1)
-
-    def holding(self, q_gripper: float) -> bool:
-        return self.closed_on_item
 
 
 class KinematicWorld:

@@ -85,3 +85,49 @@ def test_cli_run_prints_a_json_report(capsys) -> None:
     assert main(["run", "demo_picnic", "--json", "--time-limit", "5"]) == 0
     rep = json.loads(capsys.readouterr().out)
     assert rep["total"] == 3
+
+
+def test_grasp_chain_with_real_perception_and_manipulation() -> None:
+    """The item is already inside the grasp workspace: perception (ground-truth masks, noisy
+    depth pipeline), the manipulation executor and the primitives collect it for real; without
+    a walking policy the unloading cannot run, and the report says so."""
+    pytest.importorskip("binwalker.perception.pipeline")
+    pytest.importorskip("binwalker.manipulation.executor")
+    from binwalker.mission.adapters import make_manipulator, make_perception
+
+    def standing_with_arm_and_eyes(scene) -> Subsystems:
+        manip, why_m = make_manipulator(scene, base_offset_bias=-0.0125)
+        cam, perc, why_p = make_perception(scene, 320, 240, "gt")
+        assert manip is not None and perc is not None, (why_m, why_p)
+        return Subsystems(
+            StandingLegs(scene.model, scene.index),
+            False,
+            "no locomotion policy: cannot walk",
+            manip,
+            "",
+            cam,
+            perc,
+            "",
+            segmenter="gt",
+        )
+
+    sc = scn.builtin("tests/reach_bottle")
+    rep = run_scenario(sc, RunOptions(subsystems=standing_with_arm_and_eyes))
+    item = rep["items"][0]
+    assert item["collected"] and item["attempts"] == 1, rep["transitions"]
+    assert 3.0 < item["cycle_time_s"] < 15.0
+    assert not item["unloaded"] and item["failure"] == "still in the cabinet"
+    assert rep["final_state"] == "aborted" and "cannot walk" in rep["abort_reason"]
+    assert rep["falls"] == 0 and rep["segmenter"] == "gt"
+    seq = [t["to"] for t in rep["transitions"]]
+    assert seq[:9] == [
+        "approach",
+        "ik",
+        "pre-grasp",
+        "grasp",
+        "verify",
+        "litter-loading",
+        "open-gripper",
+        "rest-pose",
+        "search",
+    ]

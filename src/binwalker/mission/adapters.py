@@ -27,6 +27,7 @@ class Subsystems:
     perceiver: Any | None
     perception_reason: str
     can_stand_up: bool = False
+    segmenter: str = ""
 
 
 def _module(name: str) -> Any | None:
@@ -53,14 +54,14 @@ def make_legs(scene: Scene, prefer_policy: bool = True) -> tuple[LegController, 
     return StandingLegs(scene.model, scene.index), False, reason
 
 
-def make_manipulator(scene: Scene) -> tuple[Any | None, str]:
+def make_manipulator(scene: Scene, base_offset_bias: float = 0.0) -> tuple[Any | None, str]:
     """The manipulation layer wrapped as a `Manipulator`, or None and why."""
     try:
         from binwalker.mission.manipulation_adapter import ManipulationAdapter
     except ImportError as exc:
         return None, f"no manipulation layer ({exc}): cannot grasp or unload"
     try:
-        return ManipulationAdapter(scene), ""
+        return ManipulationAdapter(scene, base_offset_bias), ""
     except (ImportError, AttributeError) as exc:
         return None, f"manipulation layer incomplete ({exc}): cannot grasp or unload"
 
@@ -87,7 +88,9 @@ def make_all(
     seed: int = 0,
 ) -> Subsystems:
     legs, can_walk, walk_reason = make_legs(scene)
-    manip, manip_reason = make_manipulator(scene)
+    # StandingLegs stands 12.5 mm below the commanded height; the policy tracks it
+    bias = -0.0125 if isinstance(legs, StandingLegs) else 0.0
+    manip, manip_reason = make_manipulator(scene, bias)
     cam, perc, perc_reason = make_perception(scene, *perception_size, segmenter, seed)
     return Subsystems(
         legs,
@@ -99,6 +102,7 @@ def make_all(
         perc,
         perc_reason,
         can_stand_up=bool(getattr(legs, "can_stand_up", False)),
+        segmenter=getattr(perc, "segmenter_name", ""),
     )
 
 

@@ -20,10 +20,11 @@ import numpy as np
 
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.mission.interfaces import (
+    GRASP_PHASES,
     ArmGoal,
     ArmMotion,
     CameraFrame,
-    GraspSolution,
+    GraspSession,
     ItemEstimate,
     Manipulator,
     Proprio,
@@ -136,9 +137,10 @@ class MissionController:
         self.goal = ArmGoal(C.ARM_REST_Q.copy())  # last commanded arm goal
         self.gripper = C.GRIPPER_Q_CLOSED
         self.motion: ArmMotion | None = None
+        self._t_act: float | None = None
         self.motion_t0 = 0.0
-        self.ik: GraspSolution | None = None
-        self.ik_ran = False
+        self.session: GraspSession | None = None
+        self._session_fail = ""  # failure of a session for a target without manipulation
         self.carrying: list[Track] = []
         self.unloaded_tracks: list[Track] = []
         self.unload_count = 0
@@ -154,7 +156,6 @@ class MissionController:
         self._fallen = False
         self.fall_count = 0
         self._dropped = False
-        self._holding = False
         prints = list(world.footprints)
         self.grid: OccupancyGrid = build_grid(prints, world.bounds, inflation=self.cfg.inflation)
         station_prints = [p for p in prints if not self._is_station(p)]
@@ -222,13 +223,13 @@ class MissionController:
             else (self.target is not None),
             target_visible=target_visible,
             in_workspace=st in (S.APPROACH, S.REPOSITION) and self._in_workspace(pr),
-            ik_ok=st == S.IK and self.ik is not None and self.ik.ok,
-            ik_failed=st == S.IK and self.ik_ran and (self.ik is None or not self.ik.ok),
+            ik_ok=st == S.IK and self._phase_past("ik"),
+            ik_failed=st == S.IK and self._session_failed("ik"),
             reposition_left=(
                 cfg.max_repositions - self.target.repositions if self.target is not None else 0
             ),
-            motion_done=motion_done,
-            holding=self._holding,
+            motion_done=motion_done or self._session_done(st),
+            holding=self.session is not None and self.session.phase != "failed",
             attempts_left=(
                 cfg.max_attempts - self.target.attempts if self.target is not None else 0
             ),
@@ -256,8 +257,6 @@ class MissionController:
         if fallen and not self._fallen:
             self.fall_count += 1
         self._fallen = fallen
-        if self.state in (S.VERIFY, S.LITTER_LOADING) and self.manip is not None:
-            self._holding = self.manip.holding(pr.q_gripper)
         # walking progress (stall detection)
         if self.state in WALK_STATES and self._path_goal is not None and self.operator is None:
             gx, gy, _ = self._path_goal
@@ -266,6 +265,27 @@ class MissionController:
                 self._best_dist, self._t_best = d, pr.t
             elif pr.t - self._t_best > self.cfg.stall_s:
                 self._blocked = f"no progress toward the goal for {self.cfg.stall_s:.0f} s"
+
+    def _phase_index(self) -> int:
+        if self.session is None or self.session.phase == "failed":
+            return -1
+        return GRASP_PHASES.index(self.session.phase)
+
+    def _phase_past(self, phase: str) -> bool:
+        """The grasp session has moved beyond `phase`."""
+        return self._phase_index() > GRASP_PHASES.index(phase)
+
+    def _session_failed(self, kind: str) -> bool:
+        if self.session is None:
+            return kind == "ik" and self.state == S.IK and bool(self._session_fail)
+        return self.session.phase == "failed" and self.session.failure_kind == kind
+
+    def _session_done(self, st: State) -> bool:
+        """The session finished the phase that mission state `st` stands for (or failed in it:
+        the failure guards then pick the way out)."""
+        if self.session is None or st.value not in GRASP_PHASES or st == S.IK:
+            return False
+        return self._phase_past(st.value) or self.session.phase == "failed"
 
     def _search_exhausted(self, pr: Proprio) -> bool:
         if self.operator is not None:
@@ -383,7 +403,8 @@ class MissionController:
                 "detection lost" if guard == "detection_lost" else "cannot reposition the base"
             )
         if old == S.IK and new == S.SEARCH:
-            self._fail_target(f"IK infeasible: {self.ik.reason if self.ik else 'no IK'}")
+            why = self.session.failure if self.session is not None else self._session_fail
+            self._fail_target(f"IK infeasible: {why}")
         if old == S.VERIFY and new == S.REST_POSE:
             self._fail_target(f"missed grasp {self.cfg.max_attempts} times")
         if old == S.LITTER_LOADING and new == S.REST_POSE:
@@ -426,6 +447,7 @@ class MissionController:
 
     def _enter_search(self, pr: Proprio) -> None:
         self.target = None
+        self.session = None
         self._set_goal(None)
 
     def _enter_approach(self, pr: Proprio) -> None:
@@ -478,19 +500,17 @@ class MissionController:
         self._best_dist, self._t_best = math.inf, self._prev.t if self._prev else 0.0
 
     def _enter_ik(self, pr: Proprio) -> None:
-        self.ik_ran = True
+        self.session, self._session_fail = None, ""
         if self.manip is None:
-            self.ik = GraspSolution(False, self.manipulation_reason)
+            self._session_fail = self.manipulation_reason
             return
         assert self.target is not None
-        p_base = self._target_base(pr)
-        axis = (
-            None if self.target.axis_world is None else pr.R_world_base.T @ self.target.axis_world
+        self.session = self.manip.start_grasp(
+            self.target.kind,
+            self.target.p_world.copy(),
+            None if self.target.axis_world is None else self.target.axis_world.copy(),
         )
-        item = ItemEstimate(self.target.kind, p_base, axis, 1.0)
-        self.ik = self.manip.plan_grasp(
-            item, pr.q_arm, float(pr.p_world[2] - pr.ground_z), pr.pitch
-        )
+        self._step_session(pr, 0.0)  # plans (IK) right away
 
     def _enter_reposition(self, pr: Proprio) -> None:
         assert self.target is not None
@@ -510,60 +530,37 @@ class MissionController:
         self._set_goal(goal)
 
     def _enter_pre_grasp(self, pr: Proprio) -> None:
-        assert self.manip is not None and self.ik is not None and self.ik.pre_grasp is not None
-        self._start_motion(
-            self.manip.move(
-                self.goal, self.ik.pre_grasp, self.gripper, self.ik.jaw_open, "pre-grasp"
-            ),
-            pr,
-        )
-
-    def _enter_grasp(self, pr: Proprio) -> None:
-        assert self.manip is not None and self.ik is not None and self.ik.grasp is not None
         assert self.target is not None
         self.target.attempts += 1
-        grasp, lift = self.ik.grasp, self.ik.lift
-        # re-solve arm-only from the base height/pitch actually reached (tracking error)
-        p_base = self._target_base(pr)
-        axis_w = self.target.axis_world
-        item = ItemEstimate(
-            self.target.kind, p_base, None if axis_w is None else pr.R_world_base.T @ axis_w
-        )
-        fine = self.manip.plan_grasp(
-            item, pr.q_arm, float(pr.p_world[2] - pr.ground_z), pr.pitch, allow_base=False
-        )
-        if fine.ok and fine.grasp is not None:
-            hold = (self.goal.height, self.goal.pitch)
-            grasp = ArmGoal(fine.grasp.q_arm, *hold)
-            lift = ArmGoal(fine.lift.q_arm, *hold) if fine.lift is not None else lift
-            self.ik = GraspSolution(True, "", self.ik.pre_grasp, grasp, lift, self.ik.jaw_open)
-        descend = self.manip.move(self.goal, grasp, self.gripper, self.ik.jaw_open, "descend")
-        close = self.manip.primitive("close-gripper", grasp, self.ik.jaw_open)
-        self._start_motion(sequence("grasp", [descend, close]), pr)
+
+    def _enter_grasp(self, pr: Proprio) -> None:
+        pass
 
     def _enter_verify(self, pr: Proprio) -> None:
-        assert self.manip is not None and self.ik is not None
-        lift = self.ik.lift or self.ik.pre_grasp
-        assert lift is not None
-        self._start_motion(self.manip.move(self.goal, lift, self.gripper, self.gripper, "lift"), pr)
+        pass
 
     def _enter_retreat(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
-        self.ik, self.ik_ran = None, False
+        self.session = None
+        self._start_motion(self.manip.primitive("rest-pose", self.goal, C.GRIPPER_Q_OPEN), pr)
 
     def _enter_litter_loading(self, pr: Proprio) -> None:
-        assert self.manip is not None
-        self._start_motion(self.manip.primitive("litter-loading", self.goal, self.gripper), pr)
+        pass
 
     def _enter_open_gripper(self, pr: Proprio) -> None:
-        assert self.manip is not None
-        self._start_motion(self.manip.primitive("open-gripper", self.goal, self.gripper), pr)
+        pass
 
     def _enter_rest_pose(self, pr: Proprio) -> None:
+        if self.session is not None and self.session.phase == "rest-pose":
+            return  # the session takes the arm to rest after loading
         assert self.manip is not None
-        self.ik, self.ik_ran = None, False
+        self.session = None
         self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
+
+    def _step_session(self, pr: Proprio, dt: float) -> None:
+        assert self.session is not None
+        goal = self.session.update(dt, pr)
+        self.goal, self.gripper = goal, float(self.session.gripper)
 
     def _enter_walk_to_station(self, pr: Proprio) -> None:
         pose = self.station_pose()
@@ -608,6 +605,16 @@ class MissionController:
     # --- actuation -------------------------------------------------------------------------
     def _act(self, pr: Proprio) -> Actuation:
         twist = Twist()
+        dt = 0.0 if self._t_act is None else max(0.0, pr.t - self._t_act)
+        self._t_act = pr.t
+        if (
+            self.session is not None
+            and self.motion is None
+            and self.state.value in GRASP_PHASES
+            and self.state != S.IK
+            and self.session.phase not in ("failed", "done")
+        ):
+            self._step_session(pr, dt)
         if self.motion is not None:
             q, g, h, p = self.motion.sample(min(pr.t - self.motion_t0, self.motion.duration))
             self.goal, self.gripper = ArmGoal(np.asarray(q, float), float(h), float(p)), float(g)

@@ -71,18 +71,6 @@ class ArmGoal:
 
 
 @dataclass(frozen=True)
-class GraspSolution:
-    """IK result for one item: the configurations above it, at it and after lifting it."""
-
-    ok: bool
-    reason: str = ""
-    pre_grasp: ArmGoal | None = None
-    grasp: ArmGoal | None = None
-    lift: ArmGoal | None = None
-    jaw_open: float = -1.2  # gripper opening for the approach [rad]
-
-
-@dataclass(frozen=True)
 class ArmMotion:
     """A joint-space motion on simulated time: `sample(t)` -> (q_arm (6,), q_gripper, height,
     pitch) for t in [0, duration] [s]; beyond `duration` it holds the last sample."""
@@ -92,25 +80,54 @@ class ArmMotion:
     sample: Callable[[float], tuple[np.ndarray, float, float, float]] = field(repr=False)
 
 
+# Phases of a grasp session, in order; the mission's states of the same names follow them.
+GRASP_PHASES: tuple[str, ...] = (
+    "ik",
+    "pre-grasp",
+    "grasp",
+    "verify",
+    "litter-loading",
+    "open-gripper",
+    "rest-pose",
+    "done",
+)
+
+
+class GraspSession(Protocol):
+    """One pick-and-load of one item, stepped in simulated time by the mission.
+
+    phase: one of GRASP_PHASES or "failed"; failure: why (when failed); failure_kind: "ik"
+    (no reachable grasp), "missed" (closed on air) or "dropped" (lost after closing).
+    """
+
+    phase: str
+    failure: str
+    failure_kind: str
+
+    def update(self, dt: float, proprio: Proprio) -> ArmGoal:
+        """Advance by dt [s]; returns the arm goal (q_arm, height offset, pitch) and sets
+        `gripper` (the gripper target [rad])."""
+        ...
+
+    @property
+    def gripper(self) -> float: ...
+
+
 class Manipulator(Protocol):
     """The manipulation layer as the mission uses it."""
 
-    def plan_grasp(self, item: ItemEstimate, q_arm: np.ndarray) -> GraspSolution:
-        """IK for pre-grasp, grasp and lift of `item` from the current arm configuration."""
-        ...
-
-    def move(self, q_from: ArmGoal, q_to: ArmGoal, gripper: float, name: str = "move") -> ArmMotion:
-        """A smooth joint-space motion between two goals with the gripper held at `gripper`."""
+    def start_grasp(
+        self, kind: str, p_world: np.ndarray, axis_world: np.ndarray | None
+    ) -> GraspSession:
+        """A session that plans (IK with base height and pitch), reaches the pre-grasp,
+        descends and closes, verifies and lifts, loads the item into the cabinet, opens the
+        gripper and returns to the rest pose. The item comes from perception (world frame)."""
         ...
 
     def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:
         """One of the paper's primitives (`litter-loading`, `box-reaching`, `box-opening`,
         `rest-pose`, `open-gripper`, `close-gripper`) from the current state, or `release`
-        (handle back down after box-opening, then open the jaws)."""
-        ...
-
-    def holding(self, q_gripper: float) -> bool:
-        """Grasp verification from the gripper joint [rad]: closed on an item, not on air."""
+        (let go of the handle after box-opening)."""
         ...
 
 

@@ -1,25 +1,23 @@
-"""`binwalker.manipulation` (mink IK, grasp planning, primitives, grasp verification) as the
-mission's `Manipulator`.
+"""`binwalker.manipulation` as the mission's `Manipulator`: its `GraspExecutor` (grasp plan,
+mink IK with base height and pitch, pre-grasp, descent, squeeze, verification from the gripper
+joint, lift, litter-loading, open-gripper, rest-pose) drives the mission's grasp states, and
+its primitives drive retreats and the unloading chain.
 
-Frames: items arrive in the base frame; the IK works in its `ground` frame (origin on the ground
-under the base, z up, x along the heading), reached with the measured base height and pitch.
+The item's pose comes from perception (world frame, through the robot's state estimate); the
+executor expresses it in the IK's ground frame from the measured base pose at each re-plan.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from binwalker.manipulation.grasp import (
-    JAW_OPEN_NARROW,
-    grasp_holds_item,
-    plan_grasp,
-    top_down_seed,
-)
-from binwalker.manipulation.ik import ArmIK, IKResult, IKState
-from binwalker.manipulation.primitives import PRIMITIVES, make_primitive
-from binwalker.manipulation.reduced_model import base_to_ground
-from binwalker.manipulation.trajectory import JointTrajectory, Keyframe, min_jerk
-from binwalker.mission.interfaces import ArmGoal, ArmMotion, GraspSolution, ItemEstimate
+from binwalker.manipulation.executor import GraspExecutor
+from binwalker.manipulation.grasp import JAW_OPEN_NARROW
+from binwalker.manipulation.ik import ArmIK
+from binwalker.manipulation.primitives import make_primitive
+from binwalker.manipulation.sim import RobotObs
+from binwalker.manipulation.trajectory import JointTrajectory, min_jerk
+from binwalker.mission.interfaces import ArmGoal, ArmMotion, Proprio
 from binwalker.robot import constants as C
 from binwalker.world.litter import LITTER_TYPES
 from binwalker.world.scene import Scene
@@ -32,10 +30,6 @@ CLASS_TO_KIND = {
     "cup": "cup",
 }
 BASE_RETURN_S = 1.2  # [s] for the base pose to go back to neutral during a primitive
-
-
-def _goal(res: IKResult) -> ArmGoal:
-    return ArmGoal(res.q_arm.copy(), float(res.height_offset), float(res.base_pitch))
 
 
 def _motion(name: str, traj: JointTrajectory, a: ArmGoal, b: ArmGoal, t_base: float) -> ArmMotion:
@@ -56,67 +50,78 @@ def _motion(name: str, traj: JointTrajectory, a: ArmGoal, b: ArmGoal, t_base: fl
     return ArmMotion(name, traj.duration, sample)
 
 
-class ManipulationAdapter:
-    """The mission's `Manipulator` over the manipulation layer."""
+# GraspExecutor states -> the mission's grasp phases
+_PHASE_OF = {
+    "plan": "ik",
+    "reach": "pre-grasp",
+    "settle": "pre-grasp",
+    "descend": "grasp",
+    "close": "grasp",
+    "verify": "verify",
+    "lift": "verify",
+    "load": "litter-loading",
+    "release": "open-gripper",
+    "rest": "rest-pose",
+    "done": "done",
+    "failed": "failed",
+}
+_FAILURE_KIND = {
+    "plan": "ik",
+    "settle": "ik",
+    "verify": "missed",
+    "close": "missed",
+    "lift": "dropped",
+    "load": "dropped",
+}
 
-    def __init__(self, scene: Scene, flat_ground: bool | None = None) -> None:
-        self.ik = ArmIK()
-        self.flat = scene.cfg.terrain == "flat" if flat_ground is None else flat_ground
-        self._check = PRIMITIVES
 
-    def kind_of(self, cls: str) -> str:
-        if cls in LITTER_TYPES:
-            return cls
-        return CLASS_TO_KIND.get(cls, "bottle_500ml")
+class ExecutorSession:
+    """The manipulation layer's `GraspExecutor` as the mission's `GraspSession`."""
 
-    def plan_grasp(
-        self,
-        item: ItemEstimate,
-        q_arm: np.ndarray,
-        base_height: float,
-        base_pitch: float,
-        allow_base: bool = True,
-    ) -> GraspSolution:
-        from binwalker.world.litter import litter_spec
+    def __init__(self, executor: GraspExecutor) -> None:
+        self.ex = executor
+        self.gripper = C.GRIPPER_Q_CLOSED
+        self.failure = ""
+        self.failure_kind = ""
 
-        kind = self.kind_of(item.kind)
-        c = base_to_ground(np.asarray(item.p_base, float), base_height, base_pitch)
-        axis = None
-        if item.axis_base is not None:
-            axis = base_to_ground(np.asarray(item.axis_base, float), 0.0, base_pitch)
-        # on flat ground the map says the ground is at 0; elsewhere infer it from the item
-        ground_z = 0.0 if self.flat else float(c[2] - litter_spec(kind).rest_height)
-        try:
-            plan = plan_grasp(kind, c, axis, ground_z=ground_z)
-        except ValueError as exc:
-            return GraspSolution(False, f"grasp planning: {exc}")
-        seed = top_down_seed(c, plan.yaw)
-        state = IKState(base_height, base_pitch, np.asarray(q_arm, float))
-        pre = self.ik.solve(plan.pregrasp, state, allow_base=allow_base, seeds=(seed,))
-        if not pre.success:
-            return GraspSolution(False, f"pre-grasp {pre.reason}: {pre.message}")
-        st = IKState(pre.base_height, pre.base_pitch, pre.q_arm)
-        grasp = self.ik.solve(plan.grasp, st, allow_base=allow_base, seeds=(seed,))
-        if not grasp.success:
-            return GraspSolution(False, f"grasp {grasp.reason}: {grasp.message}")
-        st = IKState(grasp.base_height, grasp.base_pitch, grasp.q_arm)
-        lift = self.ik.solve(plan.lift, st, allow_base=allow_base, seeds=(seed,))
-        lift_goal = _goal(lift) if lift.success else _goal(pre)
-        return GraspSolution(True, "", _goal(pre), _goal(grasp), lift_goal, plan.jaw_open)
+    @property
+    def phase(self) -> str:
+        return _PHASE_OF[self.ex.state]
 
-    def move(
-        self,
-        q_from: ArmGoal,
-        q_to: ArmGoal,
-        gripper_from: float,
-        gripper_to: float,
-        name: str = "move",
-    ) -> ArmMotion:
-        traj = JointTrajectory(
-            np.append(q_from.q_arm, gripper_from),
-            (Keyframe(np.asarray(q_to.q_arm, float), gripper_to, min_time=0.5, speed_scale=0.5),),
+    def update(self, dt: float, proprio: Proprio) -> ArmGoal:
+        obs = RobotObs(  # q_arm, gripper, base position, base rotation, ground height
+            np.asarray(proprio.q_arm, float),
+            float(proprio.q_gripper),
+            np.asarray(proprio.p_world, float),
+            np.asarray(proprio.R_world_base, float),
+            float(proprio.ground_z),
         )
-        return _motion(name, traj, q_from, q_to, traj.duration)
+        cmd = self.ex.update(dt, obs)
+        if self.ex.state == "failed" and not self.failure:
+            before = self.ex.log[-2][1] if len(self.ex.log) >= 2 else "plan"
+            self.failure = self.ex.failure
+            self.failure_kind = _FAILURE_KIND.get(before, "missed")
+        self.gripper = float(cmd.q[6])
+        return ArmGoal(cmd.q[:6].copy(), float(cmd.base_height_offset), float(cmd.base_pitch))
+
+
+class ManipulationAdapter:
+    """The mission's `Manipulator` over the manipulation layer (executor + primitives).
+
+    base_offset_bias [m]: how far the leg controller stands above the commanded height
+    (StandingLegs: -0.0125; the locomotion policy: 0)."""
+
+    def __init__(self, scene: Scene, base_offset_bias: float = 0.0) -> None:
+        self.ik = ArmIK()
+        self.bias = base_offset_bias
+
+    def start_grasp(
+        self, kind: str, p_world: np.ndarray, axis_world: np.ndarray | None
+    ) -> ExecutorSession:
+        ex = GraspExecutor(
+            kind_of(kind), p_world, axis_world, ik=self.ik, base_offset_bias=self.bias
+        )
+        return ExecutorSession(ex)
 
     def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:
         if name == "release":
@@ -126,9 +131,9 @@ class ManipulationAdapter:
         neutral = ArmGoal(start.q_arm, 0.0, 0.0)
         return _motion(name, traj, start, neutral, min(BASE_RETURN_S, traj.duration))
 
-    def holding(self, q_gripper: float) -> bool:
-        return grasp_holds_item(q_gripper)
 
-
-def rest_goal() -> ArmGoal:
-    return ArmGoal(C.ARM_REST_Q.copy())
+def kind_of(cls: str) -> str:
+    """Litter type for a detector class (or a litter type passed through)."""
+    if cls in LITTER_TYPES:
+        return cls
+    return CLASS_TO_KIND.get(cls, "bottle_500ml")

@@ -23,7 +23,7 @@ from binwalker.mission.scenario import Scenario
 from binwalker.mission.scoring import Scorer, as_dicts, item_reports
 from binwalker.mission.teleop import Operator
 from binwalker.runtime.loop import Observer, RuntimeLoop
-from binwalker.world.scene import build_scene
+from binwalker.world.scene import Scene, build_scene
 
 
 @dataclass
@@ -41,7 +41,8 @@ class RunOptions:
     segmenter: str = "auto"
     progress: bool = False
     mission: MissionConfig = field(default_factory=MissionConfig)
-    subsystems: Subsystems | None = None  # injected (tests); default: make_all
+    # injected subsystems or a factory scene -> Subsystems (tests); default: adapters.make_all
+    subsystems: Subsystems | Callable[[Scene], Subsystems] | None = None
 
 
 def _log(msg: str) -> None:
@@ -56,7 +57,12 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     model = scene.model
     data = mujoco.MjData(model)
     scene.reset(data)
-    subs = opts.subsystems or make_all(scene, opts.perception_size, opts.segmenter, scenario.seed)
+    if callable(opts.subsystems):
+        subs = opts.subsystems(scene)
+    else:
+        subs = opts.subsystems or make_all(
+            scene, opts.perception_size, opts.segmenter, scenario.seed
+        )
     subs.legs.reset(data)
     world = map_from_scene(scenario.scene.obstacles, scenario.scene.station, scenario.scene.robot)
     if subs.perceiver is None:
@@ -76,6 +82,11 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     )
     if perc_note:
         mission.notes.append(f"{perc_note}: search finds nothing")
+    if subs.segmenter == "gt":
+        mission.notes.append(
+            "perception ran with the ground-truth segmenter (simulator masks; positions and axes "
+            "from the noisy depth pipeline), not YOLO"
+        )
     scorer = Scorer(scene, data)
     observers = [Observer(0.1, lambda t, d, loop: scorer.observe(t, d))]
     recorder = None
@@ -129,7 +140,10 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
             recorder.close()
     scorer.observe(loop.t, data)
     wall = time.perf_counter() - wall0
-    return build_report(scenario, mission, scorer, loop, wall, opts.video)
+    report = build_report(scenario, mission, scorer, loop, wall, opts.video)
+    report["segmenter"] = subs.segmenter or None
+    report["locomotion"] = type(subs.legs).__name__
+    return report
 
 
 def _arm_servo():

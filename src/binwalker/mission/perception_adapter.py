@@ -1,0 +1,90 @@
+"""`binwalker.perception` (simulated D435 + segmenter + pose pipeline + temporal filter) as the
+mission's `Camera` and `Perceiver`.
+
+Segmenters: "yolo" (the trained ONNX detector, the paper's pipeline), "gt" (masks from the
+simulator's segmentation render: an ablation that removes detector errors; positions and axes
+still come from the noisy depth through the pose pipeline), "auto" (yolo when a detector is
+shipped, else gt). The run report names the segmenter used.
+"""
+
+from __future__ import annotations
+
+import mujoco
+
+from binwalker.mission.interfaces import ItemEstimate
+from binwalker.mission.manipulation_adapter import CLASS_TO_KIND
+from binwalker.perception import (
+    D435Config,
+    GroundTruthSegmenter,
+    Perception,
+    RgbdFrame,
+    SimulatedD435,
+    YoloSegmenter,
+)
+from binwalker.world.scene import Scene
+
+
+class D435Camera:
+    """The simulated D435 at the mission's resolution; keeps the last MjData for the ground-truth
+    segmenter's segmentation render."""
+
+    def __init__(self, scene: Scene, width: int, height: int, seed: int, shadows: bool) -> None:
+        self.sensor = SimulatedD435(scene.model, D435Config(width=width, height=height), seed=seed)
+        if not shadows:  # shadows cost ~5x on software GL and do not help the depth pipeline
+            renderer = getattr(self.sensor.views, "_rgb", None)
+            if renderer is not None:
+                renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        self.data: mujoco.MjData | None = None
+
+    def capture(self, data: mujoco.MjData, t: float) -> RgbdFrame:
+        self.data = data
+        return self.sensor.capture(data, t)
+
+    def segmentation(self):
+        assert self.data is not None, "capture() first"
+        return self.sensor.segmentation(self.data)
+
+
+class PerceptionPerceiver:
+    """Runs the perception pipeline on each frame and returns the mission's ItemEstimates."""
+
+    def __init__(self, perception: Perception, segmenter_name: str) -> None:
+        self.perception = perception
+        self.segmenter_name = segmenter_name
+
+    def reset(self) -> None:
+        self.perception.reset()
+
+    def process(self, frame: RgbdFrame) -> list[ItemEstimate]:
+        out = []
+        for est in self.perception.update_frame(frame):
+            kind = CLASS_TO_KIND.get(est.cls, est.cls)
+            out.append(ItemEstimate(kind, est.p_base, est.axis_base, float(est.score)))
+        return out
+
+
+def make(
+    scene: Scene,
+    width: int,
+    height: int,
+    segmenter: str = "auto",
+    seed: int = 0,
+    shadows: bool = False,
+) -> tuple[D435Camera, PerceptionPerceiver]:
+    if segmenter not in ("auto", "yolo", "gt"):
+        raise ValueError(f"segmenter {segmenter!r} unknown; expected auto, yolo or gt")
+    camera = D435Camera(scene, width, height, seed, shadows)
+    seg = None
+    name = segmenter
+    if segmenter in ("auto", "yolo"):
+        try:
+            seg = YoloSegmenter()
+            name = "yolo"
+        except FileNotFoundError:
+            if segmenter == "yolo":
+                raise
+    if seg is None:
+        litter = {n: p.type for n, p in zip(scene.litter_names, scene.cfg.litter, strict=True)}
+        seg = GroundTruthSegmenter(scene.model, litter, camera.segmentation)
+        name = "gt"
+    return camera, PerceptionPerceiver(Perception(seg), name)

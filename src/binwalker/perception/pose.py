@@ -1,0 +1,404 @@
+"""The paper's pose pipeline (Sec. III-C), one pure function per step.
+
+mask --refine_mask--> largest connected component, opened and closed (OpenCV)
+     --mask_pca--> centroid, covariance, principal eigenvector in the image
+     --axis_sample_uv--> points along the 2D axis, symmetric about the mask's mid-length
+     --sample_depth--> robust depth at each point (median of valid pixels inside the mask)
+     --back_project--> 3D points with K: X = (u - cx) Z / fx, Y = (v - cy) Z / fy
+     --fit_axis--> a = (P2 - P1) / |P2 - P1|, c = (P1 + P2) / 2 (least-squares line through
+                   all sampled points; with two points it is exactly the paper's formula)
+     --axial_extent_centre--> c moved to the mid-point of the mask's 3D points along the axis
+                   (the near end cap of a foreshortened item biases the 2D mid-length)
+     --centre_correction--> c lies on the item's near surface: move it by the radius r (from
+                   the mask width) away from the camera, across the axis, to the item's centre
+`estimate_item` chains them and returns a `CameraEstimate` or a `Rejection` naming the reason;
+items without a clear axis (cups, or masks that are not elongated) get a centroid estimate.
+Frames: camera = optical frame (z forward, x right, y down); pixels (u, v) = (column, row).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from binwalker.perception.classes import AXIS_CLASSES
+from binwalker.perception.types import CameraEstimate, Detection, MaskPCA, Rejection
+
+CYLINDER_CLASSES = frozenset({"bottle", "can"})
+
+
+@dataclass(frozen=True)
+class PoseConfig:
+    """Pose pipeline settings. Sizes in pixels of a 640 x 480 frame unless noted."""
+
+    open_px: int = 3  # opening kernel (removes specks)
+    close_px: int = 5  # closing kernel (fills small holes)
+    min_pixels: int = 40  # smaller masks are rejected
+    border_margin: int = 2  # masks within this many px of the border are truncated: rejected
+    n_axis_samples: int = 7  # points along the 2D axis (2 = the paper's P1, P2)
+    axis_span: float = 0.7  # samples cover this share of the mask length, centred
+    depth_window: int = 2  # half size of the depth median window
+    min_depth_samples: int = 2  # axis points with valid depth needed for an axis
+    min_elongation: float = 1.4  # sqrt(l1 / l2) below which the axis is unreliable: centroid
+    centre_correction: bool = True
+    extent_centre: bool = True  # centre at the mid 3D extent along the axis (not the 2D mid)
+    # "axis_line": the paper's line through depth samples on the 2D principal axis;
+    # "cloud": principal direction of the wide part (body) of the mask's 3D points (robust to
+    # a 2D axis that perspective, the end cap or the neck tilt off the projected item axis);
+    # "cylinder": "cloud", then a least-squares cylinder fit for bottles and cans.
+    axis_method: str = "cylinder"
+    radius_limits: tuple[float, float] = (0.01, 0.06)  # [m]
+
+
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected region of a boolean mask (empty in -> empty out)."""
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
+    if n <= 1:
+        return np.zeros(mask.shape, bool)
+    k = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return labels == k
+
+
+def refine_mask(mask: np.ndarray, open_px: int = 3, close_px: int = 5) -> np.ndarray:
+    """Largest connected component after morphological opening then closing (elliptic kernels).
+
+    If opening removes everything (a thin mask), the unopened mask's largest part is kept.
+    """
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    if open_px > 1:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (open_px, open_px))
+        opened = cv2.morphologyEx(m, cv2.MORPH_OPEN, k)
+        if opened.any():
+            m = opened
+    m = largest_component(m.astype(bool)).astype(np.uint8)
+    if close_px > 1 and m.any():
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (close_px, close_px))
+        m = cv2.morphologyEx(m, cv2.MORPH_CLOSE, k)
+    return m.astype(bool)
+
+
+def mask_pca(mask: np.ndarray) -> MaskPCA | None:
+    """PCA of the mask's pixel coordinates (u, v): centroid, covariance with 1/(N-1), principal
+    eigenvector. None for masks of fewer than 3 pixels."""
+    v, u = np.nonzero(mask)
+    n = u.size
+    if n < 3:
+        return None
+    pts = np.stack([u, v], axis=1).astype(np.float64)
+    centroid = pts.mean(axis=0)
+    d = pts - centroid
+    cov = d.T @ d / (n - 1)
+    w, vecs = np.linalg.eigh(cov)  # ascending
+    axis = vecs[:, 1]
+    if axis[0] < 0 or (axis[0] == 0 and axis[1] < 0):
+        axis = -axis  # a fixed sign in the image; the 3D sign is settled later
+    minor = np.array([-axis[1], axis[0]])
+    return MaskPCA(centroid, cov, w[::-1].copy(), axis, minor, n)
+
+
+def mask_extent(mask: np.ndarray, pca: MaskPCA, q: float = 1.0) -> tuple[float, float, float]:
+    """Mask extent along the principal axis: (s_min, s_max) [px] from the centroid (q and
+    100 - q percentiles) and the width across it [px]."""
+    v, u = np.nonzero(mask)
+    d = np.stack([u, v], axis=1) - pca.centroid
+    s = d @ pca.axis
+    t = d @ pca.minor
+    s0, s1 = np.percentile(s, [q, 100 - q])
+    t0, t1 = np.percentile(t, [q, 100 - q])
+    return float(s0), float(s1), float(t1 - t0 + 1.0)
+
+
+def axis_sample_uv(pca: MaskPCA, s_min: float, s_max: float, n: int, span: float) -> np.ndarray:
+    """n points (n, 2) [px] on the principal axis, centred at the mask's mid-length and covering
+    `span` of its length; n = 2 gives the paper's two points P1, P2."""
+    if n < 2:
+        raise ValueError(f"need at least 2 axis samples, got {n}")
+    mid, half = 0.5 * (s_min + s_max), 0.5 * (s_max - s_min) * span
+    s = mid + np.linspace(-half, half, n)
+    return pca.centroid[None, :] + s[:, None] * pca.axis[None, :]
+
+
+def sample_depth(
+    depth: np.ndarray, mask: np.ndarray, u: float, v: float, r: int = 2, min_valid: int = 3
+) -> float | None:
+    """Median depth [m] of the valid (> 0, finite) pixels of `mask` in the (2r+1)^2 window at
+    (u, v); None if fewer than min_valid such pixels (the window grows once to 2r)."""
+    h, w = depth.shape
+    ui, vi = int(round(u)), int(round(v))
+    for rr in (r, 2 * r):
+        u0, u1 = max(ui - rr, 0), min(ui + rr + 1, w)
+        v0, v1 = max(vi - rr, 0), min(vi + rr + 1, h)
+        if u0 >= u1 or v0 >= v1:
+            return None
+        z = depth[v0:v1, u0:u1][mask[v0:v1, u0:u1]]
+        z = z[np.isfinite(z) & (z > 0)]
+        if z.size >= min_valid:
+            return float(np.median(z))
+    return None
+
+
+def back_project(uv: np.ndarray, z: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Pixels (N, 2) with depths (N,) [m] to camera-frame points (N, 3) [m]."""
+    uv = np.atleast_2d(np.asarray(uv, dtype=np.float64))
+    z = np.atleast_1d(np.asarray(z, dtype=np.float64))
+    x = (uv[:, 0] - K[0, 2]) * z / K[0, 0]
+    y = (uv[:, 1] - K[1, 2]) * z / K[1, 1]
+    return np.stack([x, y, z], axis=1)
+
+
+def fit_axis(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Unit direction (3,) and centre (3,) of the 3D line through points (N >= 2, 3).
+
+    For N = 2 this is the paper's a = (P2 - P1)/|P2 - P1|, c = (P1 + P2)/2. For N > 2 it is the
+    least-squares line (principal direction of the points), oriented from the first point to
+    the last, with c the mean of the points.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape[0] < 2:
+        raise ValueError(f"need at least 2 points, got {p.shape[0]}")
+    if p.shape[0] == 2:
+        d = p[1] - p[0]
+        c = 0.5 * (p[0] + p[1])
+    else:
+        c = p.mean(axis=0)
+        _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+        d = vt[0]
+        if np.dot(d, p[-1] - p[0]) < 0:
+            d = -d
+    norm = float(np.linalg.norm(d))
+    if norm < 1e-9:
+        raise ValueError("axis points coincide; cannot define a direction")
+    return d / norm, c
+
+
+def centre_correction(
+    c_surface: np.ndarray, radius: float, axis: np.ndarray | None = None
+) -> np.ndarray:
+    """Move a near-surface point to the item's axis / centre [m] (camera frame).
+
+    The depth samples along the mask's centre line lie on the cylinder's generator nearest the
+    camera, which runs parallel to the axis at distance r from it, offset towards the camera
+    across the axis. So the centre is c + r * n, n the unit part of the view ray perpendicular
+    to the axis. Without an axis (centroid estimates) the shift is r along the view ray.
+    """
+    ray = c_surface / max(float(np.linalg.norm(c_surface)), 1e-9)
+    n = ray
+    if axis is not None:
+        a = axis / max(float(np.linalg.norm(axis)), 1e-9)
+        perp = ray - float(ray @ a) * a
+        if float(np.linalg.norm(perp)) > 1e-6:
+            n = perp / float(np.linalg.norm(perp))
+    return c_surface + radius * n
+
+
+def mask_points(
+    depth: np.ndarray, mask: np.ndarray, K: np.ndarray, erode_px: int = 2, max_points: int = 3000
+) -> np.ndarray:
+    """Camera-frame points (N, 3) [m] of the valid-depth pixels of the eroded mask (at most
+    max_points, evenly subsampled)."""
+    m = np.ascontiguousarray(mask, dtype=np.uint8)
+    if erode_px > 0:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * erode_px + 1,) * 2)
+        eroded = cv2.erode(m, k)
+        if eroded.sum() >= 10:
+            m = eroded
+    v, u = np.nonzero(m)
+    z = depth[v, u]
+    ok = np.isfinite(z) & (z > 0)
+    u, v, z = u[ok], v[ok], z[ok]
+    if u.size > max_points:
+        idx = np.linspace(0, u.size - 1, max_points).astype(int)
+        u, v, z = u[idx], v[idx], z[idx]
+    return back_project(np.stack([u, v], axis=1), z, K)
+
+
+def cloud_axis(points: np.ndarray) -> np.ndarray:
+    """Principal direction (3,) of a point cloud (N, 3): the eigenvector of its covariance
+    with the largest eigenvalue."""
+    d = points - points.mean(axis=0)
+    _, v = np.linalg.eigh(d.T @ d)
+    return v[:, -1]
+
+
+def wide_part(
+    points: np.ndarray, axis: np.ndarray, n_bins: int = 10, keep: float = 0.7
+) -> np.ndarray:
+    """Boolean (N,) selecting the points in the slices along `axis` whose cross-section spread
+    is at least `keep` of the widest slice: drops a bottle's neck (thinner, lower than the
+    body's top), keeps all of a uniform can or crushed bottle."""
+    c = points.mean(axis=0)
+    d = points - c
+    s = d @ axis
+    perp = d - s[:, None] * axis[None, :]
+    lo, hi = np.percentile(s, [1, 99])
+    if hi - lo < 1e-6:
+        return np.ones(points.shape[0], bool)
+    b = np.clip(((s - lo) / (hi - lo) * n_bins).astype(int), 0, n_bins - 1)
+    spread = np.zeros(n_bins)
+    for k in range(n_bins):
+        sel = b == k
+        if sel.sum() >= 5:
+            spread[k] = float(np.sqrt(np.mean(np.sum(perp[sel] ** 2, axis=1))))
+    good = spread >= keep * spread.max()
+    return good[b]
+
+
+def body_axis(points: np.ndarray, init: np.ndarray, iterations: int = 2) -> np.ndarray:
+    """Principal direction of the cloud's wide part (`wide_part`), refined `iterations` times
+    from the direction `init`; sign kept along init."""
+    a = init / np.linalg.norm(init)
+    for _ in range(iterations):
+        sel = wide_part(points, a)
+        if sel.sum() < 10:
+            break
+        a_new = cloud_axis(points[sel])
+        a = a_new if float(a_new @ a) >= 0 else -a_new
+    return a
+
+
+def fit_cylinder(
+    points: np.ndarray, a0: np.ndarray, c0: np.ndarray, r0: float, f_scale: float = 0.003
+) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Least-squares cylinder through surface points (N, 3) [m], started from axis a0 through
+    c0 with radius r0: minimises sum rho(|(p - c) x a| - r) with a soft-L1 loss (scale
+    f_scale [m]) over 2 direction, 2 position and 1 radius parameters.
+
+    Returns (unit axis (3,), a point on the axis (3,), radius [m], rms residual [m]).
+    """
+    from scipy.optimize import least_squares
+
+    a0 = a0 / np.linalg.norm(a0)
+    e1 = np.cross(a0, [1.0, 0.0, 0.0] if abs(a0[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a0, e1)
+
+    def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+        a = a0 + x[0] * e1 + x[1] * e2
+        return a / np.linalg.norm(a), c0 + x[2] * e1 + x[3] * e2, x[4]
+
+    def residual(x: np.ndarray) -> np.ndarray:
+        a, c, r = unpack(x)
+        return np.linalg.norm(np.cross(points - c, a), axis=1) - r
+
+    sol = least_squares(
+        residual,
+        np.array([0.0, 0.0, 0.0, 0.0, r0]),
+        loss="soft_l1",
+        f_scale=f_scale,
+        max_nfev=50,
+        x_scale=np.array([0.1, 0.1, 0.01, 0.01, 0.01]),
+    )
+    a, c, r = unpack(sol.x)
+    return a, c, float(r), float(np.sqrt(np.mean(sol.fun**2)))
+
+
+def axial_extent_centre(
+    points: np.ndarray, axis: np.ndarray, c_line: np.ndarray, radius: float, q: float = 0.5
+) -> tuple[np.ndarray, float]:
+    """Mid-point of the item's extent along its 3D axis, and the extent length [m].
+
+    The points (N, 3) of the item's visible surface are projected on the line (c_line, axis);
+    points farther than 2.5 r from the line (background bleeding into the mask) are ignored;
+    the q / 100 - q percentiles give the ends. This is robust to the end cap that a
+    foreshortened cylinder shows at its near end, which shifts the mask's 2D mid-length.
+    """
+    d = points - c_line
+    s = d @ axis
+    off = np.linalg.norm(d - s[:, None] * axis[None, :], axis=1)
+    s = s[off < 2.5 * max(radius, 0.01)]
+    if s.size < 10:
+        return c_line, 0.0
+    s0, s1 = np.percentile(s, [q, 100.0 - q])
+    return c_line + 0.5 * (s0 + s1) * axis, float(s1 - s0)
+
+
+def touches_border(mask: np.ndarray, margin: int) -> bool:
+    """True if any mask pixel is within `margin` px of the image border."""
+    if margin <= 0:
+        return False
+    return bool(
+        mask[:margin].any()
+        or mask[-margin:].any()
+        or mask[:, :margin].any()
+        or mask[:, -margin:].any()
+    )
+
+
+def estimate_item(
+    det: Detection, depth: np.ndarray, K: np.ndarray, cfg: PoseConfig = PoseConfig()
+) -> CameraEstimate | Rejection:
+    """Position and axis of one detected item in the camera frame, or a Rejection saying why.
+
+    depth (H, W) [m] aligned with the mask, 0 or NaN = invalid. Never raises on bad data.
+    """
+    mask = np.asarray(det.mask, dtype=bool)
+    if mask.shape != depth.shape:
+        return Rejection(
+            det.cls, det.score, f"mask shape {mask.shape} != depth shape {depth.shape}"
+        )
+    if not mask.any():
+        return Rejection(det.cls, det.score, "empty mask")
+    m = refine_mask(mask, cfg.open_px, cfg.close_px)
+    n = int(m.sum())
+    if n < cfg.min_pixels:
+        return Rejection(det.cls, det.score, f"mask too small ({n} px < {cfg.min_pixels})")
+    if touches_border(m, cfg.border_margin):
+        return Rejection(det.cls, det.score, "mask touches the image border (item truncated)")
+    valid = m & np.isfinite(depth) & (depth > 0)
+    if int(valid.sum()) < cfg.min_depth_samples:
+        return Rejection(det.cls, det.score, "no valid depth inside the mask")
+    pca = mask_pca(m)
+    if pca is None:
+        return Rejection(det.cls, det.score, "mask has fewer than 3 pixels")
+    s0, s1, width_px = mask_extent(m, pca)
+    z_med = float(np.median(depth[valid]))
+    radius = float(np.clip(0.5 * width_px * z_med / K[0, 0], *cfg.radius_limits))
+    wants_axis = det.cls in AXIS_CLASSES and pca.elongation >= cfg.min_elongation
+    axis = None
+    n_samples = 0
+    on_axis = False  # c already on the item's axis (cylinder fit): no centre correction
+    if wants_axis:
+        uv = axis_sample_uv(pca, s0, s1, cfg.n_axis_samples, cfg.axis_span)
+        zs = [sample_depth(depth, m, u, v, cfg.depth_window) for u, v in uv]
+        ok = [i for i, z in enumerate(zs) if z is not None]
+        n_samples = len(ok)
+        if n_samples >= cfg.min_depth_samples:
+            pts = back_project(uv[ok], np.array([zs[i] for i in ok]), K)
+            try:
+                axis, c = fit_axis(pts)
+            except ValueError:
+                axis = None
+            if axis is not None and (cfg.extent_centre or cfg.axis_method != "axis_line"):
+                pts3 = mask_points(depth, m, K)
+                if cfg.axis_method != "axis_line" and pts3.shape[0] >= 10:
+                    axis = body_axis(pts3, axis)
+                if (
+                    cfg.axis_method == "cylinder"
+                    and det.cls in CYLINDER_CLASSES
+                    and pts3.shape[0] >= 30
+                ):
+                    body = pts3[wide_part(pts3, axis)]
+                    c0 = centre_correction(body.mean(axis=0), radius, axis)
+                    a_fit, c_fit, r_fit, _ = fit_cylinder(body, axis, c0, radius)
+                    lo, hi = cfg.radius_limits
+                    if lo <= r_fit <= hi and float(abs(a_fit @ axis)) > np.cos(np.deg2rad(25)):
+                        axis = a_fit if float(a_fit @ axis) >= 0 else -a_fit
+                        c, radius, on_axis = c_fit, r_fit, True
+                if cfg.extent_centre:
+                    c, _ = axial_extent_centre(pts3, axis, c, radius)
+    if axis is None:
+        if wants_axis and n_samples < cfg.min_depth_samples and det.cls != "can":
+            return Rejection(
+                det.cls, det.score, f"too few valid depth samples along the axis ({n_samples})"
+            )
+        # Centroid estimate: median depth of the mask at the mask centroid.
+        c = back_project(pca.centroid[None, :], np.array([z_med]), K)[0]
+        n_samples = int(valid.sum())
+    if cfg.centre_correction and not on_axis:
+        c = centre_correction(c, radius, axis)
+    if not np.all(np.isfinite(c)) or (axis is not None and not np.all(np.isfinite(axis))):
+        return Rejection(det.cls, det.score, "non-finite estimate")
+    return CameraEstimate(det.cls, det.score, c, axis, n, n_samples, radius)

@@ -1,0 +1,209 @@
+"""The pose pipeline's pure functions on synthetic masks and depth (no simulator)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import cv2
+import numpy as np
+import pytest
+
+from binwalker.perception.pose import (
+    PoseConfig,
+    axis_sample_uv,
+    back_project,
+    centre_correction,
+    estimate_item,
+    fit_axis,
+    largest_component,
+    mask_extent,
+    mask_pca,
+    refine_mask,
+    sample_depth,
+    touches_border,
+)
+from binwalker.perception.types import CameraEstimate, Detection, Rejection
+
+K = np.array([[615.0, 0.0, 319.5], [0.0, 615.0, 239.5], [0.0, 0.0, 1.0]])
+
+
+def _rod_mask(angle_deg: float, length: int = 120, width: int = 30, centre=(320, 240)):
+    mask = np.zeros((480, 640), np.uint8)
+    box = cv2.boxPoints(((centre[0], centre[1]), (length, width), angle_deg))
+    cv2.fillPoly(mask, [box.astype(np.int32)], 1)
+    return mask.astype(bool)
+
+
+def _det(mask, cls="bottle"):
+    return Detection(cls, 0.9, mask, np.array([0, 0, 1, 1.0]))
+
+
+def test_largest_component_keeps_biggest_region():
+    m = np.zeros((50, 50), bool)
+    m[5:10, 5:10] = True  # 25 px
+    m[20:40, 20:40] = True  # 400 px
+    out = largest_component(m)
+    assert out.sum() == 400 and not out[7, 7]
+    assert not largest_component(np.zeros((5, 5), bool)).any()
+
+
+def test_refine_mask_removes_specks_and_fills_holes():
+    m = _rod_mask(0.0)
+    m[240, 320] = False  # a hole
+    m[10, 10] = True  # a speck
+    out = refine_mask(m)
+    assert out[240, 320] and not out[10, 10]
+    assert abs(int(out.sum()) - int(_rod_mask(0.0).sum())) < 0.05 * out.sum()
+
+
+@pytest.mark.parametrize("angle", [0.0, 30.0, 75.0, 120.0, 160.0])
+def test_mask_pca_axis_matches_rod_angle(angle):
+    pca = mask_pca(_rod_mask(angle))
+    expected = np.array([np.cos(np.deg2rad(angle)), np.sin(np.deg2rad(angle))])
+    assert abs(abs(float(pca.axis @ expected)) - 1.0) < 1e-3
+    np.testing.assert_allclose(pca.centroid, [320, 240], atol=1.0)
+    assert pca.eigvals[0] > pca.eigvals[1] and pca.elongation > 3.0
+    # covariance with 1/(N-1), as in the paper
+    v, u = np.nonzero(_rod_mask(angle))
+    np.testing.assert_allclose(pca.cov, np.cov(np.stack([u, v]).astype(float)), rtol=1e-9)
+
+
+def test_mask_pca_too_few_pixels():
+    m = np.zeros((10, 10), bool)
+    m[1, 1] = m[2, 2] = True
+    assert mask_pca(m) is None
+
+
+def test_axis_samples_lie_on_axis_and_span_mask():
+    m = _rod_mask(30.0, length=200)
+    pca = mask_pca(m)
+    s0, s1, width = mask_extent(m, pca)
+    assert 190 < s1 - s0 < 210 and 25 < width < 36
+    uv = axis_sample_uv(pca, s0, s1, 2, 1.0)
+    assert np.linalg.norm(uv[1] - uv[0]) == pytest.approx(s1 - s0, rel=1e-6)
+    with pytest.raises(ValueError, match="at least 2"):
+        axis_sample_uv(pca, s0, s1, 1, 1.0)
+
+
+def test_sample_depth_median_skips_invalid_and_outside_mask():
+    depth = np.full((20, 20), 1.0, np.float32)
+    mask = np.zeros((20, 20), bool)
+    mask[5:15, 5:15] = True
+    depth[10, 10] = 0.0
+    depth[9, 9] = np.nan
+    depth[10, 11] = 5.0  # an outlier: the median ignores it
+    depth[:, :5] = 9.0  # outside the mask
+    assert sample_depth(depth, mask, 10, 10, r=2) == pytest.approx(1.0)
+    assert sample_depth(depth, mask, 5, 10, r=2) == pytest.approx(1.0)
+    assert sample_depth(np.zeros((20, 20)), mask, 10, 10) is None
+
+
+def test_back_project_inverts_projection():
+    P = np.array([[0.1, -0.05, 0.8], [-0.3, 0.2, 1.4]])
+    uv = (K @ P.T).T
+    uv = uv[:, :2] / uv[:, 2:]
+    np.testing.assert_allclose(back_project(uv, P[:, 2], K), P, atol=1e-12)
+
+
+def test_fit_axis_two_points_is_papers_formula_and_lsq_for_more():
+    p1, p2 = np.array([0.0, 0.0, 1.0]), np.array([0.1, 0.0, 1.1])
+    a, c = fit_axis(np.stack([p1, p2]))
+    np.testing.assert_allclose(a, (p2 - p1) / np.linalg.norm(p2 - p1))
+    np.testing.assert_allclose(c, (p1 + p2) / 2)
+    rng = np.random.default_rng(0)
+    t = np.linspace(-0.1, 0.1, 9)
+    d = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    pts = np.array([0.2, 0.1, 1.0]) + t[:, None] * d + rng.normal(0, 1e-4, (9, 3))
+    a, c = fit_axis(pts)
+    assert float(a @ d) > 0.999
+    np.testing.assert_allclose(c, [0.2, 0.1, 1.0], atol=1e-3)
+    with pytest.raises(ValueError, match="coincide"):
+        fit_axis(np.stack([p1, p1]))
+
+
+def test_centre_correction_moves_along_ray():
+    c = np.array([0.0, 0.6, 0.8])  # |c| = 1
+    out = centre_correction(c, 0.03, axis=np.array([1.0, 0.0, 0.0]))  # ray perpendicular
+    np.testing.assert_allclose(out, c * 1.03)
+    out = centre_correction(c, 0.03, axis=None)
+    np.testing.assert_allclose(out, c * 1.03)
+    # Oblique axis: the shift is r across the axis (in the ray-axis plane), not along the ray.
+    a = np.array([0.0, 0.8, -0.6])  # perpendicular to c: same as above
+    np.testing.assert_allclose(centre_correction(c, 0.03, axis=a), c * 1.03)
+    a = np.array([0.0, 1.0, 0.0])
+    np.testing.assert_allclose(centre_correction(c, 0.03, axis=a), c + np.array([0.0, 0.0, 0.03]))
+
+
+def _render_cylinder_depth(p0, axis, length, radius):
+    """Ray-cast depth (480, 640) and mask of a finite cylinder in the camera frame."""
+    v, u = np.mgrid[0:480, 0:640]
+    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1)
+    a = axis / np.linalg.norm(axis)
+    # Solve |(t r - p0) x a| = radius for the nearest t.
+    rxa = np.cross(rays, a)
+    pxa = np.cross(-p0, a)
+    A = np.sum(rxa * rxa, -1)
+    B = 2 * np.sum(rxa * pxa, -1)
+    Cc = np.sum(pxa * pxa) - radius**2
+    disc = B * B - 4 * A * Cc
+    t = np.where(disc >= 0, (-B - np.sqrt(np.maximum(disc, 0))) / (2 * A + 1e-12), np.inf)
+    pts = rays * t[..., None]
+    s = (pts - p0) @ a
+    hit = (disc >= 0) & (np.abs(s) <= length / 2) & (t > 0)
+    depth = np.where(hit, pts[..., 2], 0.0).astype(np.float32)
+    return depth, hit
+
+
+@pytest.mark.parametrize("yaw_deg", [0.0, 40.0, 90.0])
+def test_estimate_item_recovers_cylinder_centre_and_axis(yaw_deg):
+    # A lying 65 mm x 205 mm cylinder, 1 m away, camera pitched 30 deg down (camera frame).
+    pitch = np.deg2rad(30.0)
+    down = np.array([0.0, np.cos(pitch), np.sin(pitch)])  # world down in the camera frame
+    fwd = np.array([0.0, -np.sin(pitch), np.cos(pitch)])  # horizontal forward
+    right = np.array([1.0, 0.0, 0.0])
+    yaw = np.deg2rad(yaw_deg)
+    axis = np.cos(yaw) * fwd + np.sin(yaw) * right  # horizontal in the world
+    centre = np.array([0.0, 0.0, 1.0])  # on the optical axis
+    depth, mask = _render_cylinder_depth(centre, axis, 0.205, 0.0325)
+    assert down @ axis == pytest.approx(0.0, abs=1e-9)
+    est = estimate_item(_det(mask), depth, K)
+    assert isinstance(est, CameraEstimate)
+    err_deg = np.rad2deg(np.arccos(min(1.0, abs(float(est.axis_cam @ axis)))))
+    assert err_deg < 2.0
+    assert np.linalg.norm(est.p_cam - centre) < 0.006
+    assert est.radius == pytest.approx(0.0325, rel=0.2)
+    # The paper's two-point line (no cylinder fit) also finds the axis; without the centre
+    # correction its centre sits on the near surface, ~r closer to the camera.
+    paper = PoseConfig(axis_method="axis_line", n_axis_samples=2)
+    est2 = estimate_item(_det(mask), depth, K, paper)
+    assert np.rad2deg(np.arccos(min(1.0, abs(float(est2.axis_cam @ axis))))) < 3.0
+    assert np.linalg.norm(est2.p_cam - centre) < 0.01
+    raw = estimate_item(_det(mask), depth, K, replace(paper, centre_correction=False))
+    assert np.linalg.norm(raw.p_cam - centre) > 0.02
+
+
+def test_estimate_item_cup_gets_centroid_only():
+    depth, mask = _render_cylinder_depth(
+        np.array([0.0, 0.1, 0.9]), np.array([0, 1.0, 0]), 0.09, 0.04
+    )
+    est = estimate_item(_det(mask, "cup"), depth, K)
+    assert isinstance(est, CameraEstimate) and est.axis_cam is None
+
+
+def test_bad_input_gives_rejections_not_exceptions():
+    mask = _rod_mask(20.0)
+    depth = np.full((480, 640), 1.0, np.float32)
+    cases = {
+        "empty mask": (np.zeros_like(mask), depth),
+        "no valid depth": (mask, np.zeros_like(depth)),
+        "no valid depth ": (mask, np.full_like(depth, np.nan)),
+        "image border": (_rod_mask(0.0, centre=(40, 240)), depth),
+        "shape": (mask[:100], depth),
+        "too small": (_rod_mask(0.0, length=6, width=4), depth),
+    }
+    for reason, (m, d) in cases.items():
+        out = estimate_item(_det(m), d, K)
+        assert isinstance(out, Rejection), reason
+        assert reason.strip() in out.reason
+    assert touches_border(_rod_mask(0.0, centre=(40, 240)), 2)
+    assert not touches_border(mask, 2)

@@ -131,3 +131,73 @@ def test_grasp_chain_with_real_perception_and_manipulation() -> None:
         "rest-pose",
         "search",
     ]
+
+
+def test_unloading_chain_beside_the_station() -> None:
+    """Robot already in the unloading pose with a bottle dropped into the cabinet (test set-up):
+    the unloading chain runs on the real cabinet, or the run aborts naming the primitive that
+    the manipulation layer cannot produce."""
+    pytest.importorskip("binwalker.manipulation.executor")
+    import numpy as np
+
+    from binwalker.manipulation.primitives import PrimitiveUnavailableError, make_primitive
+    from binwalker.manipulation.sim import apply_arm_targets
+    from binwalker.mission.adapters import make_manipulator
+    from binwalker.mission.controller import MissionController, map_from_scene
+    from binwalker.mission.tracks import Track, TrackStatus
+    from binwalker.robot import constants as C
+    from binwalker.runtime.loop import Observer, RuntimeLoop
+
+    sc = scn.builtin("tests/beside_station")
+    scene = build_scene(sc.scene)
+    m = scene.model
+    d = mujoco.MjData(m)
+    scene.reset(d)
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, C.CABINET_INSIDE_SITE)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.litter_names[0])
+    qa = m.jnt_qposadr[m.body_jntadr[body]]
+    d.qpos[qa : qa + 3] = d.site_xpos[site] + np.array([0.0, 0.0, 0.1])
+    legs = StandingLegs(m, scene.index)
+    legs.reset(d)
+    manip, _ = make_manipulator(scene, -0.0125)
+    world = map_from_scene(sc.scene.obstacles, sc.scene.station, sc.scene.robot)
+    mission = MissionController(
+        world,
+        manip,
+        time_limit_s=sc.time_limit_s,
+        can_walk=False,
+        walk_reason="no locomotion policy: cannot walk",
+    )
+    tr = Track(
+        0, "bottle_500ml", np.zeros(3), None, 0.0, 0.0, np.zeros(3), status=TrackStatus.LOADED
+    )
+    mission.tracks.append(tr)
+    mission.carrying.append(tr)
+    scorer = Scorer(scene, d)
+    loop = RuntimeLoop(
+        m,
+        d,
+        scene.index,
+        legs,
+        mission,
+        arm_servo=apply_arm_targets,
+        observers=(Observer(0.1, lambda t, dd, lp: scorer.observe(t, dd)),),
+    )
+    loop.run(sc.time_limit_s)
+    assert scorer.items[0].t_in_cabinet is not None  # the set-up worked
+    try:
+        make_primitive("box-reaching", np.append(C.ARM_REST_Q, 0.0))
+    except PrimitiveUnavailableError:
+        assert mission.state.value == "aborted" and "box-reaching" in mission.abort_reason
+        return
+    seq = [r.target for r in mission.history]
+    assert seq[:7] == [
+        "walk-to-station",
+        "box-reaching",
+        "close-gripper",
+        "box-opening",
+        "release",
+        "unload-rest-pose",
+        "search",
+    ]
+    assert scorer.items[0].in_station, "the bottle did not land in the station"

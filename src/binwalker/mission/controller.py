@@ -138,6 +138,7 @@ class MissionController:
         self.gripper = C.GRIPPER_Q_CLOSED
         self.motion: ArmMotion | None = None
         self._t_act: float | None = None
+        self._motion_error: str | None = None
         self.motion_t0 = 0.0
         self.session: GraspSession | None = None
         self._session_fail = ""  # failure of a session for a target without manipulation
@@ -243,6 +244,7 @@ class MissionController:
             stood_up=False,
             time_up=time_up,
             walk_blocked=self._blocked is not None,
+            motion_failed=self._motion_error is not None,
         )
 
     def _update_body(self, pr: Proprio) -> None:
@@ -421,9 +423,11 @@ class MissionController:
             self.target = None
         if new in TERMINAL:
             if new == S.ABORTED:
-                self.abort_reason = (
-                    note if guard != "walk_blocked" else (f"{note}: {self._last_block}")
-                )
+                self.abort_reason = note
+                if guard == "walk_blocked":
+                    self.abort_reason = f"{note}: {self._last_block}"
+                elif guard == "motion_failed":
+                    self.abort_reason = f"{note}: {self._motion_error}"
             self._fail_open_tracks(self.abort_reason or "mission ended")
             return
         getattr(self, f"_enter_{new.name.lower()}")(pr)
@@ -440,6 +444,17 @@ class MissionController:
 
     def _start_motion(self, motion: ArmMotion, pr: Proprio) -> None:
         self.motion, self.motion_t0 = motion, pr.t
+
+    def _start_primitive(self, name: str, gripper: float, pr: Proprio) -> None:
+        """Start primitive `name` from the current goal; a primitive the manipulation layer
+        cannot produce sets `motion_failed` with its reason."""
+        assert self.manip is not None
+        try:
+            motion = self.manip.primitive(name, self.goal, gripper)
+        except (RuntimeError, ValueError) as exc:
+            self._motion_error = f"{name}: {exc}"
+            return
+        self._start_motion(motion, pr)
 
     def _block(self, reason: str) -> None:
         self._blocked = reason
@@ -542,7 +557,7 @@ class MissionController:
     def _enter_retreat(self, pr: Proprio) -> None:
         assert self.manip is not None
         self.session = None
-        self._start_motion(self.manip.primitive("rest-pose", self.goal, C.GRIPPER_Q_OPEN), pr)
+        self._start_primitive("rest-pose", C.GRIPPER_Q_OPEN, pr)
 
     def _enter_litter_loading(self, pr: Proprio) -> None:
         pass
@@ -555,11 +570,15 @@ class MissionController:
             return  # the session takes the arm to rest after loading
         assert self.manip is not None
         self.session = None
-        self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
+        self._start_primitive("rest-pose", self.gripper, pr)
 
     def _step_session(self, pr: Proprio, dt: float) -> None:
         assert self.session is not None
-        goal = self.session.update(dt, pr)
+        try:
+            goal = self.session.update(dt, pr)
+        except (RuntimeError, ValueError) as exc:
+            self._motion_error = f"grasp {self.session.phase}: {exc}"
+            return
         self.goal, self.gripper = goal, float(self.session.gripper)
 
     def _enter_walk_to_station(self, pr: Proprio) -> None:
@@ -569,26 +588,27 @@ class MissionController:
             return
         if self.operator is not None:
             return
-        if not self.can_walk:
+        near = math.hypot(pose.x - pr.p_world[0], pose.y - pr.p_world[1]) <= self.cfg.station_tol
+        if not self.can_walk and not (near and abs(wrap(pose.yaw - pr.yaw)) <= 0.08):
             self._block(self.walk_reason)
             return
         self._set_goal((pose.x, pose.y, pose.yaw))
 
     def _enter_box_reaching(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("box-reaching", self.goal, self.gripper), pr)
+        self._start_primitive("box-reaching", self.gripper, pr)
 
     def _enter_close_gripper(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("close-gripper", self.goal, self.gripper), pr)
+        self._start_primitive("close-gripper", self.gripper, pr)
 
     def _enter_box_opening(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("box-opening", self.goal, self.gripper), pr)
+        self._start_primitive("box-opening", self.gripper, pr)
 
     def _enter_release(self, pr: Proprio) -> None:
         assert self.manip is not None
-        self._start_motion(self.manip.primitive("release", self.goal, self.gripper), pr)
+        self._start_primitive("release", self.gripper, pr)
 
     def _enter_unload_rest_pose(self, pr: Proprio) -> None:
         assert self.manip is not None
@@ -597,7 +617,7 @@ class MissionController:
         self.unloaded_tracks.extend(self.carrying)
         self.carrying = []
         self.unload_count += 1
-        self._start_motion(self.manip.primitive("rest-pose", self.goal, self.gripper), pr)
+        self._start_primitive("rest-pose", self.gripper, pr)
 
     def _enter_stand_up(self, pr: Proprio) -> None:  # only reachable with can_stand_up
         pass

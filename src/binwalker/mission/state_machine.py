@@ -68,6 +68,8 @@ class Facts:
     stood_up: the stand-up controller reports the robot upright again.
     time_up: the scenario's time limit is reached.
     walk_blocked: no path exists / the walk made no progress for too long.
+    motion_failed: the manipulation layer could not produce this state's arm motion (e.g. a
+    primitive that does not fit the robot's geometry).
     """
 
     has_target: bool = False
@@ -89,6 +91,7 @@ class Facts:
     stood_up: bool = False
     time_up: bool = False
     walk_blocked: bool = False
+    motion_failed: bool = False
 
 
 Guard = Callable[[Facts], bool]
@@ -98,6 +101,7 @@ GUARDS: dict[str, Guard] = {
     "fallen_and_can_stand": lambda f: f.fallen and f.can_stand_up,
     "fallen_and_cannot_stand": lambda f: f.fallen and not f.can_stand_up,
     "time_up": lambda f: f.time_up,
+    "motion_failed": lambda f: f.motion_failed,
     "stood_up": lambda f: f.stood_up,
     "has_target": lambda f: f.has_target,
     "go_unload": lambda f: f.unload_wanted and f.carrying and f.has_station,
@@ -132,6 +136,7 @@ GLOBAL_TRANSITIONS: tuple[Transition, ...] = (
     Transition(None, "fallen_and_cannot_stand", S.ABORTED, "robot fallen, no stand-up"),
     Transition(None, "fallen_and_can_stand", S.STAND_UP, "robot fallen: stand up"),
     Transition(None, "time_up", S.ABORTED, "scenario time limit reached"),
+    Transition(None, "motion_failed", S.ABORTED, "an arm motion cannot run"),
 )
 
 TRANSITIONS: tuple[Transition, ...] = (

@@ -39,10 +39,17 @@ def _module(name: str) -> Any | None:
         raise
 
 
-def make_legs(scene: Scene, prefer_policy: bool = True) -> tuple[LegController, bool, str]:
-    """The RL locomotion policy if it is shipped, else `StandingLegs` (cannot walk)."""
+def make_legs(
+    scene: Scene, prefer_policy: bool = True, policy_dir: str | None = None
+) -> tuple[LegController, bool, str]:
+    """The RL locomotion policy (shipped, or from `policy_dir` holding policy.onnx and
+    config.yaml), else `StandingLegs` (cannot walk)."""
     if prefer_policy:
         mod = _module("binwalker.locomotion.policy")
+        if mod is not None and policy_dir is not None:
+            from pathlib import Path
+
+            return mod.LocomotionPolicy(scene.model, scene.index, Path(policy_dir)), True, ""
         if mod is not None:
             if not mod.shipped_policy_available():
                 reason = (
@@ -86,8 +93,9 @@ def make_all(
     perception_size: tuple[int, int] = (320, 240),
     segmenter: str = "auto",
     seed: int = 0,
+    policy_dir: str | None = None,
 ) -> Subsystems:
-    legs, can_walk, walk_reason = make_legs(scene)
+    legs, can_walk, walk_reason = make_legs(scene, policy_dir=policy_dir)
     # StandingLegs stands 12.5 mm below the commanded height; the policy tracks it
     bias = -0.0125 if isinstance(legs, StandingLegs) else 0.0
     manip, manip_reason = make_manipulator(scene, bias)

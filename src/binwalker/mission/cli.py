@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -72,6 +73,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             return 2
         kb = KeyboardOperator()
         operator, key_cb = kb, kb.key_callback
+    if args.viewer and not os.environ.get("DISPLAY") and not os.environ.get("WAYLAND_DISPLAY"):
+        print(
+            "error: --viewer opens the interactive MuJoCo viewer and needs a display "
+            "(DISPLAY is not set); run headless without it, e.g. with --video FILE.mp4",
+            file=sys.stderr,
+        )
+        return 2
     if args.video is not None and not str(args.video).endswith(".mp4"):
         print(f"error: --video {args.video} must end in .mp4", file=sys.stderr)
         return 2
@@ -82,6 +90,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         key_callback=key_cb,
         segmenter=args.segmenter,
         progress=not args.json,
+        policy_dir=args.policy,
     )
     report = run_scenario(scenario, opts)
     if args.json:
@@ -223,6 +232,11 @@ def register(groups: dict[str, Any]) -> None:
     )
     p.add_argument("--segmenter", default="auto", help="perception segmenter: auto|yolo|gt")
     p.add_argument("--time-limit", type=float, default=None, help="override time_limit_s [s]")
+    p.add_argument(
+        "--policy",
+        default=None,
+        help="locomotion policy folder (policy.onnx + config.yaml; default: shipped)",
+    )
     p.set_defaults(func=cmd_run)
 
     p = top.add_parser("benchmark", help="run the shipped scenario suites and print metrics")

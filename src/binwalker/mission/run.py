@@ -40,6 +40,7 @@ class RunOptions:
     perception_size: tuple[int, int] = (320, 240)
     segmenter: str = "auto"
     progress: bool = False
+    policy_dir: str | None = None  # locomotion policy folder (default: the shipped one)
     mission: MissionConfig = field(default_factory=MissionConfig)
     # injected subsystems or a factory scene -> Subsystems (tests); default: adapters.make_all
     subsystems: Subsystems | Callable[[Scene], Subsystems] | None = None
@@ -61,7 +62,7 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
         subs = opts.subsystems(scene)
     else:
         subs = opts.subsystems or make_all(
-            scene, opts.perception_size, opts.segmenter, scenario.seed
+            scene, opts.perception_size, opts.segmenter, scenario.seed, opts.policy_dir
         )
     subs.legs.reset(data)
     world = map_from_scene(scenario.scene.obstacles, scenario.scene.station, scenario.scene.robot)
@@ -125,12 +126,15 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     try:
         t_end = scenario.time_limit_s + 0.02
         while loop.t < t_end and not mission.finished:
-            loop.control_tick()
-            if viewer is not None:
-                if not viewer.is_running():
-                    mission.notes.append("viewer closed by the operator")
-                    break
-                viewer.sync()
+            if viewer is None:
+                loop.control_tick()
+                continue
+            if not viewer.is_running():
+                mission.notes.append("viewer closed by the operator")
+                break
+            with viewer.lock():  # the viewer's render thread reads model/data under this lock
+                loop.control_tick()
+            viewer.sync()
         if not mission.finished:  # time limit hit exactly between ticks
             loop.control_tick()
     finally:

@@ -10,6 +10,7 @@ from binwalker.manipulation.grasp import (
     FIXED_JAW_TIP_X6,
     PREGRASP_HEIGHT,
     SIDE_MARGIN,
+    THIN_TIP_FRACTION,
     TIP_CLEARANCE,
     grasp_holds_item,
     grasp_yaw,
@@ -22,6 +23,7 @@ from binwalker.manipulation.grasp import (
 from binwalker.manipulation.ik import ArmIK, IKState
 from binwalker.robot import constants as C
 from binwalker.robot.z1 import JAW_FACE_Z, TOOL_POS_LINK6
+from binwalker.world.litter import litter_spec
 
 
 def test_top_down_rotation_points_down_with_y_at_yaw() -> None:
@@ -76,9 +78,11 @@ def test_item_centre_ends_between_the_jaws(kind: str) -> None:
     assert centre_l6[2] == pytest.approx(JAW_FACE_Z + plan.width / 2 + SIDE_MARGIN)
     assert 0.10 < centre_l6[0] < 0.20  # along the jaw pads
     assert centre_l6[1] == pytest.approx(0.0, abs=1e-12)
-    # the fixed jaw's tip is TIP_CLEARANCE above the ground
+    # the fixed jaw's tip is TIP_CLEARANCE above the ground (less for thin items)
     tip = p + R @ (np.array([FIXED_JAW_TIP_X6, 0, 0]) - tool)
-    assert tip[2] == pytest.approx(TIP_CLEARANCE)
+    thickness = litter_spec(kind).thickness
+    assert tip[2] == pytest.approx(min(TIP_CLEARANCE, THIN_TIP_FRACTION * thickness))
+    assert 0.002 < tip[2] < thickness / 2
     # pre-grasp straight above, same orientation
     np.testing.assert_allclose(plan.pregrasp.p_ground - p, [0, 0, PREGRASP_HEIGHT], atol=1e-12)
     np.testing.assert_allclose(plan.pregrasp.R_ground, R)

@@ -10,7 +10,7 @@ import mujoco
 import numpy as np
 
 from binwalker.locomotion.interface import BaseCommand, StandingLegs
-from binwalker.manipulation.executor import GraspExecutor
+from binwalker.manipulation.executor import GraspExecutor, solve_grasp_chain
 from binwalker.manipulation.grasp import plan_grasp, top_down_seed
 from binwalker.manipulation.ik import ArmIK, IKState
 from binwalker.manipulation.primitives import PrimitiveSequence, PrimitiveUnavailableError
@@ -143,12 +143,7 @@ def reachable_poses(
         x, y, yaw = rng.uniform(0.3, 0.9), rng.uniform(-0.4, 0.4), rng.uniform(-np.pi, np.pi)
         axis = np.array([np.cos(yaw), np.sin(yaw), 0.0]) if litter_spec(kind).has_axis else None
         plan = plan_grasp(kind, np.array([x, y, z]), axis)
-        res = ik.solve(
-            plan.grasp,
-            IKState(h0, 0.0, C.ARM_REST_Q),
-            seeds=(top_down_seed(plan.centre, plan.yaw),),
-        )
-        if res.success:
+        if solve_grasp_chain(ik, plan, IKState(h0, 0.0, C.ARM_REST_Q)).ok:
             out.append((float(x), float(y), float(yaw)))
     return out
 

@@ -35,7 +35,7 @@ from binwalker.manipulation.grasp import (
     plan_grasp,
     top_down_seed,
 )
-from binwalker.manipulation.ik import ArmIK, IKResult, IKState, default_ik
+from binwalker.manipulation.ik import ArmIK, IKResult, IKState, ToolTarget, default_ik
 from binwalker.manipulation.primitives import PrimitiveRunner, make_primitive
 from binwalker.manipulation.sim import RobotObs
 from binwalker.manipulation.trajectory import JointTrajectory, Keyframe
@@ -57,6 +57,51 @@ GRASP_STATES: tuple[str, ...] = (
 )
 SETTLE_TIME = 0.4  # [s] minimum wait for the base after the reach
 SETTLE_TOL = 0.004  # [m] base height within this of its value 0.1 s earlier
+
+
+PRE_HEIGHTS = (0.12, 0.08, 0.05)  # [m] pre-grasp above the grasp, tried in order
+LIFT_HEIGHTS = (0.15, 0.10, 0.06)  # [m] lift above the grasp, tried in order
+
+
+@dataclass(frozen=True)
+class GraspChain:
+    """IK for grasp, pre-grasp and lift of one plan (pre/lift with the grasp's base pose)."""
+
+    ok: bool
+    grasp: IKResult
+    pre: IKResult | None = None
+    lift: IKResult | None = None
+    message: str = ""
+
+
+def _above(target: ToolTarget, dz: float) -> ToolTarget:
+    return ToolTarget(target.p_ground + np.array([0.0, 0.0, dz]), target.R_ground)
+
+
+def solve_grasp_chain(
+    ik: ArmIK, plan: GraspPlan, state: IKState, allow_base: bool = True
+) -> GraspChain:
+    """Grasp IK (base free if `allow_base`), then the highest reachable pre-grasp and lift
+    (`PRE_HEIGHTS`, `LIFT_HEIGHTS`) with the base fixed at the grasp solution."""
+    seed = top_down_seed(plan.centre, plan.yaw)
+    grasp = ik.solve(plan.grasp, state, allow_base=allow_base, seeds=(seed,))
+    if not grasp.success:
+        return GraspChain(False, grasp, message=f"grasp pose unreachable ({grasp.reason}): "
+                          f"{grasp.message}")  # fmt: skip
+    fixed = IKState(grasp.base_height, grasp.base_pitch, grasp.q_arm)
+    found = []
+    for name, heights in (("pre-grasp", PRE_HEIGHTS), ("lift", LIFT_HEIGHTS)):
+        res = None
+        for dz in heights:
+            res = ik.solve(_above(plan.grasp, dz), fixed, allow_base=False)
+            if res.success:
+                break
+        assert res is not None
+        if not res.success:
+            return GraspChain(False, grasp, message=f"{name} unreachable ({res.reason}): "
+                              f"{res.message}")  # fmt: skip
+        found.append(res)
+    return GraspChain(True, grasp, found[0], found[1])
 
 
 @dataclass(frozen=True)
@@ -100,6 +145,7 @@ class GraspExecutor:
         self._base = (C.NOMINAL_BASE_HEIGHT, 0.0)
         self._q_grasp = self._q_pre = self._q_lift = None
         self._h_hist: list[float] = []
+        self._replans = 0
         self.ik_solve_ms: list[float] = []
 
     # --- helpers ---------------------------------------------------------------------------
@@ -219,39 +265,54 @@ class GraspExecutor:
         except ValueError as exc:
             self._fail(f"grasp planning failed: {exc}")
             return
-        res = self._solve(self.plan.grasp, obs, obs.q_arm, allow_base=True)
-        self.ik_grasp = res
-        if not res.success:
-            self._fail(f"grasp pose unreachable ({res.reason}): {res.message}")
+        state = IKState(obs.base_height, obs.base_pitch, obs.q_arm)
+        chain = solve_grasp_chain(self.ik, self.plan, state, allow_base=True)
+        self._record(chain)
+        self.ik_grasp = chain.grasp
+        if not chain.ok:
+            self._fail(chain.message)
             return
-        fixed = IKState(res.base_height, res.base_pitch, res.q_arm)
-        pre = self.ik.solve(self.plan.pregrasp, fixed, allow_base=False)
-        lift = self.ik.solve(self.plan.lift, fixed, allow_base=False)
-        self.ik_solve_ms += [pre.solve_ms, lift.solve_ms]
-        if not pre.success or not lift.success:
-            bad = pre if not pre.success else lift
-            self._fail(f"pre-grasp/lift unreachable ({bad.reason}): {bad.message}")
-            return
-        self._q_grasp, self._q_pre, self._q_lift = res.q_arm, pre.q_arm, lift.q_arm
-        self._base = (res.base_height, res.base_pitch)
-        self._start_traj(pre.q_arm, self.plan.jaw_open, 0.6)
+        assert chain.pre is not None and chain.lift is not None
+        self._q_grasp, self._q_pre, self._q_lift = (
+            chain.grasp.q_arm,
+            chain.pre.q_arm,
+            chain.lift.q_arm,
+        )
+        self._base = (chain.grasp.base_height, chain.grasp.base_pitch)
+        self._start_traj(chain.pre.q_arm, self.plan.jaw_open, 0.6)
         self._go("reach")
 
+    def _record(self, chain: GraspChain) -> None:
+        self.ik_solve_ms += [r.solve_ms for r in (chain.grasp, chain.pre, chain.lift) if r]
+
     def _replan(self, obs: RobotObs) -> None:
-        """Re-solve descent and lift from the measured base pose (arm only)."""
+        """Re-solve descent and lift from the measured base pose (arm only); if the base did
+        not reach a pose the arm can work from, re-solve with the base free and settle again."""
+        assert self.plan is not None and self._q_grasp is not None
         self.plan = self._plan_here(obs)
-        res = self._solve(self.plan.grasp, obs, self._q_grasp, allow_base=False)
-        if not res.success:
-            self._fail(
-                f"grasp pose unreachable from the settled base ({res.reason}): {res.message}"
+        state = IKState(obs.base_height, obs.base_pitch, self._q_grasp)
+        chain = solve_grasp_chain(self.ik, self.plan, state, allow_base=False)
+        self._record(chain)
+        if not chain.ok:
+            self._replans += 1
+            if self._replans > 2:
+                self._fail(f"from the settled base: {chain.message}")
+                return
+            retry = solve_grasp_chain(self.ik, self.plan, state, allow_base=True)
+            self._record(retry)
+            if not retry.ok:
+                self._fail(f"from the settled base: {retry.message}")
+                return
+            # command the base a little further in the direction the solver moved it
+            h, p = retry.grasp.base_height, retry.grasp.base_pitch
+            self._base = (
+                h + (h - obs.base_height) * 0.5,
+                p + (p - obs.base_pitch) * 0.5,
             )
+            self._h_hist.clear()
+            self._go("settle")
             return
-        state = IKState(obs.base_height, obs.base_pitch, res.q_arm)
-        lift = self.ik.solve(self.plan.lift, state, allow_base=False)
-        self.ik_solve_ms.append(lift.solve_ms)
-        if not lift.success:
-            self._fail(f"lift unreachable from the settled base ({lift.reason}): {lift.message}")
-            return
-        self._q_grasp, self._q_lift = res.q_arm, lift.q_arm
-        self._start_traj(res.q_arm, self.plan.jaw_open, 0.3)
+        assert chain.lift is not None
+        self._q_grasp, self._q_lift = chain.grasp.q_arm, chain.lift.q_arm
+        self._start_traj(chain.grasp.q_arm, self.plan.jaw_open, 0.3)
         self._go("descend")

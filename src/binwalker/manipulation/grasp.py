@@ -28,6 +28,7 @@ from binwalker.world.litter import litter_spec
 
 FIXED_JAW_TIP_X6 = 0.20  # [m] along link06 x
 TIP_CLEARANCE = 0.008  # [m] fixed-jaw tip above the ground at the grasp
+THIN_TIP_FRACTION = 0.15  # tip clearance / item thickness for thin items
 SIDE_MARGIN = 0.008  # [m] gap between the item and the fixed jaw during the descent
 PREGRASP_HEIGHT = 0.12  # [m] above the grasp pose
 LIFT_HEIGHT = 0.15  # [m] above the grasp pose
@@ -115,18 +116,21 @@ def plan_grasp(
     c_ground: np.ndarray,
     axis_ground: np.ndarray | None,
     ground_z: float = 0.0,
-    tip_clearance: float = TIP_CLEARANCE,
+    tip_clearance: float | None = None,
     side_margin: float = SIDE_MARGIN,
 ) -> GraspPlan:
     """Top-down grasp of an item of `kind` centred at `c_ground` [m] with axis `axis_ground`.
 
     ground_z: ground height under the item [m]. Items whose type has no axis (cups) get a
-    centroid grasp whatever `axis_ground` says.
+    centroid grasp whatever `axis_ground` says. tip_clearance: fixed-jaw tip above the ground
+    [m]; default TIP_CLEARANCE, less for thin items (THIN_TIP_FRACTION of their thickness).
     """
     c = np.asarray(c_ground, float)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise ValueError(f"c_ground must be a finite (3,) position [m], got {c_ground!r}")
     ls = litter_spec(kind)
+    if tip_clearance is None:  # thin items (crushed bottles): jaws closer to the ground
+        tip_clearance = min(TIP_CLEARANCE, THIN_TIP_FRACTION * ls.thickness)
     axis = None if not ls.has_axis or axis_ground is None else np.asarray(axis_ground, float)
     yaw, turn = grasp_yaw(c, axis)
     R = top_down_rotation(yaw)

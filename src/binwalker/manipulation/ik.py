@@ -25,7 +25,7 @@ heading); `target_from_base` converts a target expressed in the current base fra
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import mink
 import mujoco
@@ -47,6 +47,8 @@ FAIL_SOLVER = "solver_failed"
 FAIL_BAD_INPUT = "bad_input"
 # Shoulder (joint2 axis) to tool site with the arm straight: 0.35 + 0.225 + 0.07 + 0.049 + 0.15 [m].
 MAX_REACH = 0.84
+# How far a measured base pose may lie outside the IK's ranges for an arm-only solve [m], [rad].
+MEASURED_MARGIN = (0.03, 0.05)
 
 
 @dataclass(frozen=True)
@@ -191,6 +193,26 @@ class ArmIK:
         self._site = model.site(C.TOOL_SITE).id
         self._lower = model.jnt_range[:, 0].copy()
         self._upper = model.jnt_range[:, 1].copy()
+        self._wide_ik: ArmIK | None = None
+
+    def _in_range(self, state: IKState) -> bool:
+        (h0, h1), (p0, p1) = self.cfg.height_range, self.cfg.pitch_range
+        return h0 - 1e-6 <= state.height <= h1 + 1e-6 and p0 - 1e-6 <= state.pitch <= p1 + 1e-6
+
+    def _wide_ok(self, state: IKState) -> bool:
+        (h0, h1), (p0, p1) = self.cfg.height_range, self.cfg.pitch_range
+        mh, mp = MEASURED_MARGIN
+        return h0 - mh <= state.height <= h1 + mh and p0 - mp <= state.pitch <= p1 + mp
+
+    def _wide(self) -> ArmIK:
+        if self._wide_ik is None:
+            (h0, h1), (p0, p1) = self.cfg.height_range, self.cfg.pitch_range
+            mh, mp = MEASURED_MARGIN
+            wide = replace(
+                self.cfg, height_range=(h0 - mh, h1 + mh), pitch_range=(p0 - mp, p1 + mp)
+            )
+            self._wide_ik = ArmIK(wide)
+        return self._wide_ik
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics: tool position (3,) [m] and rotation (3, 3) in the ground frame."""
@@ -215,16 +237,19 @@ class ArmIK:
         q_start = np.concatenate([[state.height, state.pitch], np.asarray(state.q_arm, float)])
         if q_start.shape != (8,) or not np.all(np.isfinite(q_start)):
             return self._bad(f"state must hold a finite height, pitch and 6 arm joints: {state}")
-        if np.any(q_start < self._lower - 1e-6) or np.any(q_start > self._upper + 1e-6):
+        if not allow_base and not self._in_range(state) and self._wide_ok(state):
+            # Arm-only from a measured base pose a little outside the commandable range (the legs
+            # sag under load): solve on a copy of the model with wider base ranges.
+            return self._wide().solve(target, state, False, seeds, posture_q_arm)
+        if not self._in_range(state) and not (allow_base and self._wide_ok(state)):
             lo, hi = self.cfg.height_range, self.cfg.pitch_range
-            if not (lo[0] - 1e-6 <= state.height <= lo[1] + 1e-6) or not (
-                hi[0] - 1e-6 <= state.pitch <= hi[1] + 1e-6
-            ):
-                return self._bad(
-                    f"base height {state.height:.3f} m / pitch {state.pitch:.3f} rad outside the "
-                    f"IK ranges {lo} m / {hi} rad"
-                )
-            q_start = np.clip(q_start, self._lower, self._upper)
+            return self._bad(
+                f"base height {state.height:.3f} m / pitch {state.pitch:.3f} rad outside the "
+                f"IK ranges {lo} m / {hi} rad"
+            )
+        # A measured base a little outside the ranges starts the base-free solve from the
+        # nearest commandable pose; arm joints beyond their limits are clipped likewise.
+        q_start = np.clip(q_start, self._lower, self._upper)
         self.frame_task.set_target(
             mink.SE3.from_rotation_and_translation(
                 mink.SO3.from_matrix(target.R_ground), target.p_ground

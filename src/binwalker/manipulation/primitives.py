@@ -47,7 +47,11 @@ PRIMITIVES: tuple[str, ...] = (
 )
 
 LOAD_WRIST_TURN = np.pi / 2  # [rad] joint6 at the loading pose
-BOX_OPEN_HOLD = 2.0  # [s] with the door open, for the litter to slide out
+BOX_OPEN_HOLD = 2.0
+# With the door open the basket is rocked between the top two lift keyframes: items lying
+# across the slope (axis along y) do not slide at 26 deg with friction 0.7 unless shaken.
+SHAKE_CYCLES = 4
+SHAKE_SPEED = 1.0  # [s] with the door open, for the litter to slide out
 GRIPPER_TIME = 0.6  # [s] for a full open / close
 
 
@@ -94,9 +98,17 @@ def primitive_keyframes(
         )
     if name == "box-opening":
         lifts = tuple(Keyframe(q, speed_scale=0.2) for q in kf.lifts)
+        top, below = kf.lifts[-1], kf.lifts[-2]
+        shake = tuple(
+            Keyframe(q, speed_scale=SHAKE_SPEED, min_time=0.12)
+            for _ in range(SHAKE_CYCLES)
+            for q in (below, top)
+        )
         return (
             *lifts[:-1],
-            Keyframe(kf.lifts[-1], speed_scale=0.2, hold=BOX_OPEN_HOLD),
+            Keyframe(top, speed_scale=0.2, hold=0.5),
+            *shake,
+            Keyframe(top, speed_scale=0.2, hold=BOX_OPEN_HOLD),
             *(Keyframe(q, speed_scale=0.2) for q in reversed(kf.lifts[:-1])),
             Keyframe(kf.hook, speed_scale=0.2, hold=0.3),
         )
@@ -148,6 +160,10 @@ class PrimitiveSequence:
         for n in names:
             if n not in PRIMITIVES:
                 raise ValueError(f"unknown primitive {n!r}; expected one of {PRIMITIVES}")
+        kf = cabinet_keyframes()
+        blocked = [n for n in names if n in ("box-reaching", "box-opening")]
+        if blocked and not kf.box_reachable:  # refuse the whole chain up front
+            raise PrimitiveUnavailableError(f"{blocked[0]}: {kf.box_problem}")
         self.names = names
         self.gripper_open = gripper_open
         self.index = 0

@@ -125,6 +125,15 @@ def build_training_spec(cfg: LocomotionEnvConfig, heightfield: Heightfield | Non
             contype=3,
             conaffinity=3,
         )
+        # A plane at the terrain's lowest level catches robots that walk off the grid.
+        spec.worldbody.add_geom(
+            name="ground_outside",
+            type=mujoco.mjtGeom.mjGEOM_PLANE,
+            size=[0, 0, 0.05],
+            friction=[0.2, 0.005, 0.0001],
+            contype=3,
+            conaffinity=3,
+        )
     # Faster solver settings for training; pyramidal cones (no grasping happens here).
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.impratio = 1.0

@@ -46,7 +46,10 @@ def _box(
         pos=pos,
         mass=mass,
         rgba=rgba,
-        friction=[0.6, 0.01, 0.001],
+        # Smooth ABS, and priority so that it (not the litter) sets the contact friction: a 26 deg
+        # basket tilt then discharges litter (tan 26 deg = 0.49 > 0.25).
+        friction=[ABS_FRICTION, 0.005, 0.0001],
+        priority=1,
     )
 
 

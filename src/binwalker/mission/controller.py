@@ -72,9 +72,9 @@ class MissionConfig:
     station_yaw_tol: float = 0.08
     inflation: float = 0.45  # robot radius + margin around obstacles on the map
     station_inflation: float = 0.15  # around the station (the robot must stand next to it)
-    search_spacing: float = 1.4  # distance between the search route's rows
-    search_margin: float = 0.8  # search area: map bounding box grown by this
-    waypoint_tol: float = 0.35
+    search_spacing: float = 1.6  # distance between the search route's rows
+    search_margin: float = 0.8  # search area: bounding box of the map's objects grown by this
+    waypoint_tol: float = 0.6  # passing this close to a search waypoint visits it
     stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
     reserve_s: float = 40.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.3  # [m/s] used to estimate the walk time to the station
@@ -91,6 +91,7 @@ class MapInfo:
     footprints: tuple[Footprint, ...]
     station: Pose2D | None
     bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax [m]
+    start: Pose2D = Pose2D()  # where the robot starts
 
 
 @dataclass(frozen=True)
@@ -166,8 +167,9 @@ class MissionController:
             near = build_grid([st], world.bounds, inflation=self.cfg.station_inflation)
             grid.occupied |= near.occupied
         self.station_grid = grid
-        self.route = self._search_route()
-        self._route_k = 0
+        self.route = self._search_route((world.start.x, world.start.y))
+        self._visited = [False] * len(self.route)
+        self._wp: int | None = None  # index of the waypoint being walked to
         if not can_walk:
             self.notes.append(f"{self.walk_reason}: walking phases cannot run")
         if manipulator is None:
@@ -294,7 +296,7 @@ class MissionController:
             return self.operator.finished(pr.t)
         if not self.can_walk:
             return pr.t >= self.cfg.look_s
-        return self._route_k >= len(self.route)
+        return all(self._visited)
 
     def _time_to_unload(self, pr: Proprio) -> bool:
         if self.world.station is None or not self.carrying:
@@ -658,21 +660,26 @@ class MissionController:
         return self._follow(pose, self.station_grid)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
-        while self._route_k < len(self.route):
-            wx, wy = self.route[self._route_k]
+        """Walk the search route in order (rows swept back and forth, facing along them so
+        the camera covers the row's band); an unreachable waypoint is skipped."""
+        for _ in range(len(self.route)):
+            k = next((i for i, v in enumerate(self._visited) if not v), None)
+            if k is None:
+                return Twist()
+            wx, wy = self.route[k]
             if math.hypot(wx - pose.x, wy - pose.y) < self.cfg.waypoint_tol:
-                self._route_k += 1
+                self._visited[k] = True
                 self._set_goal(None)
                 continue
-            if self._path_goal is None:
+            if self._path_goal is None or self._wp != k:
+                self._wp = k
                 self._set_goal((wx, wy, None))
             twist = self._follow(pose, self.grid, final_tol=self.cfg.waypoint_tol)
-            if self._blocked is not None:  # waypoint unreachable: skip it
-                self._blocked = None
-                self._route_k += 1
-                self._set_goal(None)
-                continue
-            return twist
+            if self._blocked is None:
+                return twist
+            self._blocked = None  # waypoint unreachable or stalled: skip it
+            self._visited[k] = True
+            self._set_goal(None)
         return Twist()
 
     def _walk_approach(self, pr: Proprio, pose: Pose2D) -> Twist:
@@ -713,17 +720,29 @@ class MissionController:
         )
         return twist
 
-    def _search_route(self) -> list[tuple[float, float]]:
-        """Boustrophedon rows over the search area (map bounds shrunk to free space)."""
-        xmin, xmax, ymin, ymax = self.world.bounds
-        m = 0.6
-        xs = np.arange(xmin + m, xmax - m + 1e-9, 0.7)
-        ys = np.arange(ymin + m, ymax - m + 1e-9, self.cfg.search_spacing)
-        route: list[tuple[float, float]] = []
+    def _search_route(self, start: tuple[float, float] = (0.0, 0.0)) -> list[tuple[float, float]]:
+        """Search route: rows `search_spacing` apart over the search area (the map's objects and
+        the start, grown by `search_margin`), swept back and forth (boustrophedon) from the corner nearest `start`; points
+        1.2 m apart, free cells only."""
+        prints = self.world.footprints
+        px = [start[0]] + [p.x for p in prints]
+        py = [start[1]] + [p.y for p in prints]
+        m = self.cfg.search_margin
+        bx0, bx1, by0, by1 = self.world.bounds
+        xmin, xmax = max(bx0 + 0.6, min(px) - m), min(bx1 - 0.6, max(px) + m)
+        ymin, ymax = max(by0 + 0.6, min(py) - m), min(by1 - 0.6, max(py) + m)
+        xs = np.arange(xmin, xmax + 1e-9, 1.2)
+        ys = np.arange(ymin, ymax + 1e-9, self.cfg.search_spacing)
+        if abs(ys[-1] - start[1]) < abs(ys[0] - start[1]):
+            ys = ys[::-1]
+        if abs(xs[-1] - start[0]) < abs(xs[0] - start[0]):
+            xs = xs[::-1]
+        route = []
         for r, y in enumerate(ys):
-            row = [(float(x), float(y)) for x in (xs if r % 2 == 0 else xs[::-1])]
-            route.extend(p for p in row if self.grid.is_free(*p))
-        return _sparsify(route, 1.2)
+            for x in xs if r % 2 == 0 else xs[::-1]:
+                if self.grid.is_free(x, y):
+                    route.append((float(x), float(y)))
+        return route
 
     def _is_station(self, fp: Footprint) -> bool:
         st = self.world.station
@@ -737,14 +756,6 @@ def _half_along_y(st: Pose2D, yaw: float) -> float:
     rel = wrap(yaw - st.yaw)
     along_x = abs(math.cos(rel)) < 0.5  # robot y is along station x
     return STATION_SIZE[0] / 2 if along_x else STATION_SIZE[1] / 2
-
-
-def _sparsify(route: list[tuple[float, float]], spacing: float) -> list[tuple[float, float]]:
-    out: list[tuple[float, float]] = []
-    for p in route:
-        if not out or math.hypot(p[0] - out[-1][0], p[1] - out[-1][1]) >= spacing:
-            out.append(p)
-    return out
 
 
 def sequence(name: str, motions: list[ArmMotion]) -> ArmMotion:
@@ -771,4 +782,4 @@ def map_from_scene(
     xs = [robot.x] + [p.x for p in prints]
     ys = [robot.y] + [p.y for p in prints]
     bounds = (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin)
-    return MapInfo(tuple(prints), station, bounds)
+    return MapInfo(tuple(prints), station, bounds, robot)

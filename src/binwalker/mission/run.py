@@ -70,6 +70,7 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
         perc_note = subs.perception_reason
     else:
         perc_note = ""
+    mission_cfg = _limits_from_policy(opts.mission, subs.legs)
     mission = MissionController(
         world,
         subs.manipulator,
@@ -79,7 +80,7 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
         manipulation_reason=subs.manipulation_reason,
         can_stand_up=subs.can_stand_up,
         operator=opts.operator,
-        cfg=opts.mission,
+        cfg=mission_cfg,
     )
     if perc_note:
         mission.notes.append(f"{perc_note}: search finds nothing")
@@ -148,6 +149,23 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     report["segmenter"] = subs.segmenter or None
     report["locomotion"] = type(subs.legs).__name__
     return report
+
+
+def _limits_from_policy(cfg: MissionConfig, legs) -> MissionConfig:
+    """Velocity limits at 90 % of the command ranges the locomotion policy was trained on."""
+    from dataclasses import replace
+
+    from binwalker.mission.planner import VelocityLimits
+
+    ranges = getattr(getattr(legs, "cfg", None), "commands", None)
+    if ranges is None:
+        return cfg
+    lim = VelocityLimits(
+        vx=0.9 * min(abs(ranges.vx[0]), abs(ranges.vx[1])),
+        vy=0.9 * min(abs(ranges.vy[0]), abs(ranges.vy[1])),
+        wz=0.9 * min(abs(ranges.wz[0]), abs(ranges.wz[1])),
+    )
+    return replace(cfg, limits=lim)
 
 
 def _arm_servo():

@@ -91,7 +91,7 @@ class MapInfo:
     footprints: tuple[Footprint, ...]
     station: Pose2D | None
     bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax [m]
-    start: Pose2D = Pose2D()  # where the robot starts
+    start: Pose2D = field(default_factory=Pose2D)  # where the robot starts
 
 
 @dataclass(frozen=True)
@@ -722,8 +722,8 @@ class MissionController:
 
     def _search_route(self, start: tuple[float, float] = (0.0, 0.0)) -> list[tuple[float, float]]:
         """Search route: rows `search_spacing` apart over the search area (the map's objects and
-        the start, grown by `search_margin`), swept back and forth (boustrophedon) from the corner nearest `start`; points
-        1.2 m apart, free cells only."""
+        the start, grown by `search_margin`), swept back and forth (boustrophedon) from the
+        corner nearest `start`; points 1.2 m apart, free cells only."""
         prints = self.world.footprints
         px = [start[0]] + [p.x for p in prints]
         py = [start[1]] + [p.y for p in prints]

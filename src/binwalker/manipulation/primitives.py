@@ -50,7 +50,7 @@ LOAD_WRIST_TURN = np.pi / 2  # [rad] joint6 at the loading pose
 BOX_OPEN_HOLD = 2.0
 # With the door open the basket is rocked between the top two lift keyframes: items lying
 # across the slope (axis along y) do not slide at 26 deg with friction 0.7 unless shaken.
-SHAKE_CYCLES = 4
+SHAKE_CYCLES = 8
 SHAKE_SPEED = 1.0  # [s] with the door open, for the litter to slide out
 GRIPPER_TIME = 0.6  # [s] for a full open / close
 

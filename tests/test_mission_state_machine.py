@@ -156,3 +156,12 @@ def test_first_matching_guard_wins_in_table_order() -> None:
     # lost detection beats being in the workspace during the approach
     f = Facts(target_visible=False, in_workspace=True)
     assert next_state(S.APPROACH, f).guard == "detection_lost"
+
+
+def test_stuck_arm_states_retry_then_give_up() -> None:
+    stuck = Facts(state_timeout=True)
+    for s in (S.PRE_GRASP, S.GRASP, S.VERIFY):
+        assert next_state(s, stuck).target == S.RETREAT
+    assert next_state(S.BOX_OPENING, stuck).target == S.ABORTED
+    assert next_state(S.RETREAT, Facts(motion_done=True, attempts_left=0)).target == S.SEARCH
+    assert next_state(S.RETREAT, Facts(motion_done=True, attempts_left=1)).target == S.APPROACH

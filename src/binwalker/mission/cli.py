@@ -197,9 +197,14 @@ def demo(out: str | Path = "runs", seed: int = 0, segmenter: str = "auto") -> in
     run_dir.mkdir(parents=True, exist_ok=True)
     (run_dir / "scenario.yaml").write_text(scn.dump(sc))
     print(f"demo: scenario {sc.name}, run folder {run_dir}", file=sys.stderr, flush=True)
-    report = run_scenario(
-        sc, RunOptions(video=run_dir / "demo.mp4", progress=True, segmenter=segmenter)
+    opts = RunOptions(
+        video=run_dir / "demo.mp4",
+        video_fps=6.0,
+        camera_period_s=0.1,  # 10 Hz: the low end of the camera rate, for wall time
+        progress=True,
+        segmenter=segmenter,
     )
+    report = run_scenario(sc, opts)
     (run_dir / "report.json").write_text(json.dumps(report, indent=2))
     print(_summary(report))
     print(f"demo output in {run_dir} (report.json, demo.mp4, scenario.yaml)")

@@ -49,6 +49,22 @@ from binwalker.world.scene import Pose2D
 S = State
 WALK_STATES = frozenset({S.SEARCH, S.APPROACH, S.REPOSITION, S.WALK_TO_STATION})
 PERCEPTION_STATES = frozenset({S.SEARCH, S.APPROACH, S.REPOSITION, S.IK, S.RETREAT})
+ARM_STATES = frozenset(
+    {
+        S.PRE_GRASP,
+        S.GRASP,
+        S.VERIFY,
+        S.RETREAT,
+        S.LITTER_LOADING,
+        S.OPEN_GRIPPER,
+        S.REST_POSE,
+        S.BOX_REACHING,
+        S.CLOSE_GRIPPER,
+        S.BOX_OPENING,
+        S.RELEASE,
+        S.UNLOAD_REST_POSE,
+    }
+)
 
 
 @dataclass(frozen=True)
@@ -79,6 +95,7 @@ class MissionConfig:
     reserve_s: float = 40.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.3  # [m/s] used to estimate the walk time to the station
     look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
+    state_timeout_s: float = 25.0  # an arm state lasting this long is stuck
     fall_tilt: float = 0.9  # base tilt from vertical that counts as fallen
     fall_height: float = 0.17  # base height above ground that counts as fallen
     limits: VelocityLimits = field(default_factory=VelocityLimits)
@@ -171,9 +188,9 @@ class MissionController:
         self._visited = [False] * len(self.route)
         self._wp: int | None = None  # index of the waypoint being walked to
         if not can_walk:
-            self.notes.append(f"{self.walk_reason}: walking phases cannot run")
+            self.notes.append(self.walk_reason)
         if manipulator is None:
-            self.notes.append(f"{self.manipulation_reason}: grasping and unloading cannot run")
+            self.notes.append(self.manipulation_reason)
 
     # --- Brain protocol -------------------------------------------------------------------
     @property
@@ -247,6 +264,7 @@ class MissionController:
             time_up=time_up,
             walk_blocked=self._blocked is not None,
             motion_failed=self._motion_error is not None,
+            state_timeout=st in ARM_STATES and pr.t - self.t_state > cfg.state_timeout_s,
         )
 
     def _update_body(self, pr: Proprio) -> None:
@@ -409,6 +427,8 @@ class MissionController:
         if old == S.IK and new == S.SEARCH:
             why = self.session.failure if self.session is not None else self._session_fail
             self._fail_target(f"IK infeasible: {why}")
+        if old == S.RETREAT and new == S.SEARCH:
+            self._fail_target(f"grasp failed {self.cfg.max_attempts} times (timeouts)")
         if old == S.VERIFY and new == S.REST_POSE:
             self._fail_target(f"missed grasp {self.cfg.max_attempts} times")
         if old == S.LITTER_LOADING and new == S.REST_POSE:

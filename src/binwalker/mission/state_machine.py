@@ -70,6 +70,8 @@ class Facts:
     walk_blocked: no path exists / the walk made no progress for too long.
     motion_failed: the manipulation layer could not produce this state's arm motion (e.g. a
     primitive that does not fit the robot's geometry).
+    state_timeout: an arm state has lasted far longer than its motion should (e.g. the base
+    never settles for the grasp).
     """
 
     has_target: bool = False
@@ -92,6 +94,7 @@ class Facts:
     time_up: bool = False
     walk_blocked: bool = False
     motion_failed: bool = False
+    state_timeout: bool = False
 
 
 Guard = Callable[[Facts], bool]
@@ -102,6 +105,7 @@ GUARDS: dict[str, Guard] = {
     "fallen_and_cannot_stand": lambda f: f.fallen and not f.can_stand_up,
     "time_up": lambda f: f.time_up,
     "motion_failed": lambda f: f.motion_failed,
+    "state_timeout": lambda f: f.state_timeout,
     "stood_up": lambda f: f.stood_up,
     "has_target": lambda f: f.has_target,
     "go_unload": lambda f: f.unload_wanted and f.carrying and f.has_station,
@@ -113,6 +117,7 @@ GUARDS: dict[str, Guard] = {
     "ik_failed_retry": lambda f: f.ik_failed and f.reposition_left > 0,
     "ik_failed_give_up": lambda f: f.ik_failed and f.reposition_left <= 0,
     "motion_done": lambda f: f.motion_done,
+    "done_no_attempts_left": lambda f: f.motion_done and f.attempts_left <= 0,
     "holding": lambda f: f.motion_done and f.holding,
     "missed_retry": lambda f: f.motion_done and not f.holding and f.attempts_left > 0,
     "missed_give_up": lambda f: f.motion_done and not f.holding and f.attempts_left <= 0,
@@ -137,6 +142,7 @@ GLOBAL_TRANSITIONS: tuple[Transition, ...] = (
     Transition(None, "fallen_and_can_stand", S.STAND_UP, "robot fallen: stand up"),
     Transition(None, "time_up", S.ABORTED, "scenario time limit reached"),
     Transition(None, "motion_failed", S.ABORTED, "an arm motion cannot run"),
+    Transition(None, "state_timeout", S.ABORTED, "an arm state took far too long"),
 )
 
 TRANSITIONS: tuple[Transition, ...] = (
@@ -153,11 +159,15 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition(S.REPOSITION, "detection_lost", S.SEARCH, "detection lost"),
     Transition(S.REPOSITION, "in_workspace", S.IK, "repositioned: retry IK"),
     Transition(S.REPOSITION, "walk_blocked", S.SEARCH, "cannot reposition: skip it"),
+    Transition(S.PRE_GRASP, "state_timeout", S.RETREAT, "stuck before the grasp: retry"),
     Transition(S.PRE_GRASP, "motion_done", S.GRASP, "above the item"),
+    Transition(S.GRASP, "state_timeout", S.RETREAT, "stuck in the grasp: retry"),
     Transition(S.GRASP, "motion_done", S.VERIFY, "descended and closed"),
+    Transition(S.VERIFY, "state_timeout", S.RETREAT, "stuck in the lift: retry"),
     Transition(S.VERIFY, "holding", S.LITTER_LOADING, "gripper closed on the item"),
     Transition(S.VERIFY, "missed_retry", S.RETREAT, "missed grasp: retry"),
     Transition(S.VERIFY, "missed_give_up", S.REST_POSE, "missed grasp too often: give up"),
+    Transition(S.RETREAT, "done_no_attempts_left", S.SEARCH, "no grasp attempts left"),
     Transition(S.RETREAT, "motion_done", S.APPROACH, "arm up: look again and retry"),
     Transition(S.LITTER_LOADING, "dropped", S.REST_POSE, "item dropped on the way"),
     Transition(S.LITTER_LOADING, "motion_done", S.OPEN_GRIPPER, "item above the cabinet"),
@@ -183,12 +193,14 @@ def transitions_from(state: State) -> list[Transition]:
     """
     if state in TERMINAL:
         return []
+    own = [t for t in TRANSITIONS if t.source == state]
+    own_guards = {t.guard for t in own}
     out = [
         Transition(state, t.guard, t.target, t.note)
         for t in GLOBAL_TRANSITIONS
-        if not (state == S.STAND_UP and t.target == S.STAND_UP)
+        if not (state == S.STAND_UP and t.target == S.STAND_UP) and t.guard not in own_guards
     ]
-    out.extend(t for t in TRANSITIONS if t.source == state)
+    out.extend(own)
     return out
 
 

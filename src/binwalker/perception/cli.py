@@ -50,6 +50,7 @@ def cmd_train_detector(args: argparse.Namespace) -> int:
         threads=args.threads,
         fraction=args.fraction,
         seed=args.seed,
+        export_hw=tuple(args.export_hw),
     )
     try:
         report = train_detector(
@@ -121,7 +122,10 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--out", default=str(_default_asset_dir()), help="folder for onnx + report")
     p.add_argument("--work", default="runs/detector", help="ultralytics run folder (checkpoints)")
     p.add_argument("--epochs", type=int, default=30)
-    p.add_argument("--imgsz", type=int, default=320)
+    p.add_argument("--imgsz", type=int, default=320, help="square training size [px]")
+    p.add_argument(
+        "--export-hw", type=int, nargs=2, default=(256, 320), help="ONNX input height width"
+    )
     p.add_argument("--batch", type=int, default=16)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--threads", type=int, default=2, help="torch intra-op threads")

@@ -27,7 +27,7 @@ from binwalker.perception.pipeline import Perception, PerceptionConfig
 from binwalker.perception.pose import touches_border
 from binwalker.perception.segment import GroundTruthSegmenter
 from binwalker.perception.world import PerceptionWorld, WorldConfig
-from binwalker.world.litter import litter_ground_truth
+from binwalker.world.litter import litter_ground_truth, litter_spec
 
 EVAL_SEED_OFFSET = 200_000
 RANGE_BINS: tuple[tuple[float, float], ...] = ((0.4, 0.8), (0.8, 1.2), (1.2, 1.5))
@@ -207,32 +207,73 @@ def evaluate_perception(cfg: EvalConfig = EvalConfig(), detector_dir=None) -> di
     return result
 
 
+def _project(T_world_cam: np.ndarray, K: np.ndarray, p_world: np.ndarray) -> np.ndarray | None:
+    """Pixel (u, v) of a world point, or None behind the camera."""
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    pc = R.T @ (p_world - t)
+    if pc[2] <= 0.05:
+        return None
+    uv = K @ pc
+    return uv[:2] / uv[2]
+
+
+def _fully_in_view(
+    T_world_cam: np.ndarray, K: np.ndarray, p: np.ndarray, yaw: float, kind: str, cfg: EvalConfig
+) -> bool:
+    """True if the 8 corners of the item's (yaw-aligned) bounding box project at least 6 px
+    inside the image."""
+    ls = litter_spec(kind)
+    half_len = ls.diameter / 2 if kind == "cup" else ls.length / 2
+    height = ls.length if kind == "cup" else ls.diameter
+    ax = np.array([np.cos(yaw), np.sin(yaw), 0.0])
+    side = np.array([-np.sin(yaw), np.cos(yaw), 0.0])
+    for sa in (-1, 1):
+        for ss in (-1, 1):
+            for z in (0.0, height):
+                q = p + sa * half_len * ax + ss * (ls.diameter / 2) * side + [0.0, 0.0, z]
+                uv = _project(T_world_cam, K, q)
+                if uv is None or not (6 <= uv[0] <= cfg.width - 7 and 6 <= uv[1] <= cfg.height - 7):
+                    return False
+    return True
+
+
 def _place_in_view(world: PerceptionWorld, rng, cam: SimulatedD435, cfg: EvalConfig):
-    """Randomise the world, then re-place the items fully inside the image (centres in the
-    inner part of the frame), 0.4-1.5 m ahead; distractors as drawn by `randomise`."""
+    """Randomise the world (appearance, distractors, robot pose), then re-place its drawn items
+    at a range drawn uniformly in [0.4, 1.5] m (horizontal, from the camera), fully inside the
+    image (bounding box corners projected), at least 0.3 m apart."""
+    from binwalker.perception.d435 import camera_pose_world
+
     world.randomise(rng, cam.K, cfg.width, cfg.height)
     ks = list(world.placed)
-    # Re-place the drawn items away from the image border.
     for k in ks:
         a = world.item_qpos[k]
         world.data.qpos[a : a + 3] = (-60.0 - 2.0 * k, 0.0, -5.0)
     world.placed = []
+    T = camera_pose_world(world.model, world.data)
+    heading = float(np.arctan2(T[1, 2], T[0, 2]))  # optical axis direction on the ground
+    lo, hi = world.cfg.range_min, world.cfg.range_max
     spots: list[np.ndarray] = []
     for k in ks:
-        for _ in range(50):
-            hit = world.ground_point_in_view(
-                rng, (0.15, 0.85), (0.2, 0.88), cfg.width, cfg.height, cam.K
-            )
-            if hit is None:
+        for _ in range(100):
+            r = rng.uniform(lo, hi)
+            b = heading + rng.uniform(-0.6, 0.6)
+            p = np.array([T[0, 3] + r * np.cos(b), T[1, 3] + r * np.sin(b), 0.0])
+            uv = _project(T, cam.K, p)
+            if uv is None:
                 continue
-            if all(np.linalg.norm(hit[0][:2] - q[:2]) > 0.3 for q in spots):
+            if not (0.08 * cfg.width <= uv[0] <= 0.92 * cfg.width):
+                continue
+            if not (0.08 * cfg.height <= uv[1] <= 0.92 * cfg.height):
+                continue
+            if not all(np.linalg.norm(p[:2] - q[:2]) > 0.3 for q in spots):
+                continue
+            yaw = rng.uniform(-np.pi, np.pi)
+            if _fully_in_view(T, cam.K, p, yaw, world.item_kinds[k], cfg):
                 break
         else:
             continue
-        spots.append(hit[0])
-        world.place_item(
-            k, hit[0][0], hit[0][1], rng.uniform(-np.pi, np.pi), False, rng.uniform(-np.pi, np.pi)
-        )
+        spots.append(p)
+        world.place_item(k, p[0], p[1], yaw, False, rng.uniform(-np.pi, np.pi))
     mujoco.mj_forward(world.model, world.data)
     return world.placed_items()
 

@@ -1,0 +1,134 @@
+"""YOLO-seg post-processing (numpy) and a tiny end-to-end train -> ONNX -> inference run."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import binwalker  # noqa: F401 - sets MUJOCO_GL
+from binwalker.perception.yolo import Letterbox, box_iou, decode, letterbox, masks_to_frame, nms
+
+DETECTOR_DIR = Path(__file__).resolve().parents[1] / "src/binwalker/assets/detector"
+
+
+def test_letterbox_keeps_aspect_and_centres():
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    rgb[:, :, 0] = 255
+    x, lb = letterbox(rgb, (256, 320))
+    assert x.shape == (1, 3, 256, 320) and x.dtype == np.float32
+    assert lb.scale == pytest.approx(0.5) and lb.pad_u == 0 and lb.pad_v == 8
+    assert x[0, 0, 8:248].min() == pytest.approx(1.0)  # the frame
+    assert x[0, 0, :8].max() == pytest.approx(114 / 255)  # grey padding
+
+
+def test_nms_suppresses_overlaps_and_keeps_best_first():
+    boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [20, 20, 30, 30]], float)
+    scores = np.array([0.6, 0.9, 0.5])
+    keep = nms(boxes, scores, 0.5)
+    assert list(keep) == [1, 2]
+    assert box_iou(boxes[0], boxes[:1])[0] == pytest.approx(1.0)
+
+
+def test_decode_filters_by_confidence_and_classwise_nms():
+    nc, A = 4, 5
+    out = np.zeros((1, 4 + nc + 32, A), np.float32)
+    # anchors: (cx, cy, w, h), class scores
+    out[0, :4, 0] = [50, 50, 20, 10]
+    out[0, 4 + 0, 0] = 0.9  # bottle
+    out[0, :4, 1] = [51, 50, 20, 10]
+    out[0, 4 + 0, 1] = 0.8  # same bottle, suppressed
+    out[0, :4, 2] = [51, 50, 20, 10]
+    out[0, 4 + 3, 2] = 0.7  # a cup at the same place: other class, kept
+    out[0, :4, 3] = [10, 10, 5, 5]
+    out[0, 4 + 1, 3] = 0.1  # below the confidence threshold
+    boxes, scores, cls, coeffs = decode(out, nc, conf=0.25, iou=0.5)
+    assert list(cls) == [0, 3] and coeffs.shape == (2, 32)
+    np.testing.assert_allclose(scores, [0.9, 0.7], rtol=1e-6)
+    np.testing.assert_allclose(boxes[0], [40, 45, 60, 55])
+    empty = decode(np.zeros_like(out), nc, 0.25, 0.5)
+    assert empty[0].shape == (0, 4)
+
+
+def test_masks_map_back_through_the_letterbox():
+    # One prototype that is +10 inside a block and -10 elsewhere; coefficient 1.
+    protos = np.full((32, 64, 80), 0.0, np.float32)
+    protos[0] = -10.0
+    protos[0, 20:30, 30:50] = 10.0  # proto px; input px = 4x; frame px = 8x (minus pad)
+    lb = Letterbox(scale=0.5, pad_u=0, pad_v=8, frame_hw=(480, 640), input_hw=(256, 320))
+    coeffs = np.zeros((1, 32), np.float32)
+    coeffs[0, 0] = 1.0
+    box = np.array([[110.0, 70.0, 210.0, 130.0]])  # input px, around the block
+    (mask,) = masks_to_frame(coeffs, protos, box, lb, 0.5)
+    assert mask.shape == (480, 640)
+    v, u = np.nonzero(mask)
+    # block in input px: u 120..200, v 80..120 -> frame: u 240..400, v (80-8)*2=144..224
+    assert abs(u.min() - 240) <= 4 and abs(u.max() - 399) <= 4
+    assert abs(v.min() - 144) <= 4 and abs(v.max() - 223) <= 4
+
+
+@pytest.mark.skipif(
+    not (DETECTOR_DIR / "detector.yaml").exists(), reason="no trained detector committed yet"
+)
+def test_packaged_detector_finds_a_bottle():
+    from binwalker.perception.d435 import D435Config, SimulatedD435
+    from binwalker.perception.world import PerceptionWorld, WorldConfig
+    from binwalker.perception.yolo import YoloSegmenter
+
+    world = PerceptionWorld(seed=300_001, cfg=WorldConfig(n_textures=2, max_items=1))
+    cam = SimulatedD435(world.model, D435Config())
+    seg = YoloSegmenter(DETECTOR_DIR)
+    rng = np.random.default_rng(0)
+    hits = 0
+    for _ in range(4):
+        items = world.randomise(rng, cam.K, 640, 480)
+        gt = world.instance_masks(cam.segmentation(world.data))
+        dets = seg.segment(cam.capture(world.data).rgb)
+        for it, k in zip(items, world.placed, strict=True):
+            if gt[k].sum() < 300:
+                continue
+            ious = [
+                (d.mask & gt[k]).sum() / max((d.mask | gt[k]).sum(), 1)
+                for d in dets
+                if d.cls == it.cls
+            ]
+            hits += bool(ious) and max(ious) > 0.5
+    cam.close()
+    assert hits >= 2
+
+
+def test_tiny_training_run_exports_a_working_onnx(tmp_path):
+    """One epoch on a handful of 160 x 120 frames through the CLI: dataset -> train -> val ->
+    ONNX -> inference. Subprocesses: importing torch (triton) in a process that already holds
+    an EGL context (other tests render) crashes, so rendering and training stay apart."""
+    pytest.importorskip("ultralytics")
+    import json
+    import subprocess
+    import sys
+
+    from binwalker.perception.yolo import YoloSegmenter
+
+    ds, out, work = tmp_path / "ds", tmp_path / "out", tmp_path / "work"
+    run = [sys.executable, "-m", "binwalker.cli"]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    gen = [*run, "dataset", "perception", "--out", str(ds), "--n-train", "4", "--n-val", "2"]
+    gen += ["--width", "160", "--height", "120", "--json"]
+    subprocess.run(gen, check=True, capture_output=True, env=env, timeout=120)
+    meta = json.loads((ds / "meta.json").read_text())
+    assert meta["train"]["frames"] == 4 and (ds / "data.yaml").exists()
+    train = [*run, "train", "detector", "--data", str(ds / "data.yaml"), "--out", str(out)]
+    train += ["--work", str(work), "--epochs", "1", "--imgsz", "64", "--export-hw", "64", "64"]
+    train += ["--batch", "2", "--workers", "0", "--threads", "1", "--json"]
+    proc = subprocess.run(train, capture_output=True, text=True, env=env, timeout=240)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    report = json.loads((out / "training_report.json").read_text())
+    assert report["epochs_completed"] == 1
+    assert "mask_map50" in report["val_metrics"]
+    assert (out / "litter_seg.onnx").stat().st_size > 1e6
+    seg = YoloSegmenter(out, conf=0.0001)
+    dets = seg.segment(np.zeros((120, 160, 3), np.uint8))
+    assert isinstance(dets, list)
+    for d in dets:
+        assert d.mask.shape == (120, 160) and d.cls in seg.classes

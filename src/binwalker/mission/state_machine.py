@@ -151,7 +151,7 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition(S.SEARCH, "has_target", S.APPROACH, "perception reported an item"),
     Transition(S.SEARCH, "nothing_left", S.DONE, "search finished, nothing to unload"),
     Transition(S.APPROACH, "detection_lost", S.SEARCH, "detection lost"),
-    Transition(S.APPROACH, "walk_blocked", S.SEARCH, "no path to the item: skip it"),
+    Transition(S.APPROACH, "walk_blocked", S.SEARCH, "cannot walk to the item: skip it"),
     Transition(S.APPROACH, "in_workspace", S.IK, "item inside the grasp workspace"),
     Transition(S.IK, "ik_ok", S.PRE_GRASP, "IK converged: arm + base height/pitch"),
     Transition(S.IK, "ik_failed_retry", S.REPOSITION, "IK infeasible: move the base"),

@@ -210,9 +210,18 @@ class MissionController:
             if d.score < self.cfg.min_score:
                 continue
             p = proprio.base_to_world(d.p_base)
+            if self._in_station(p):
+                continue  # litter already unloaded into the station
             axis = None if d.axis_base is None else proprio.R_world_base @ d.axis_base
             obs.append((d.kind, p, axis))
         update_tracks(self.tracks, proprio.t, obs, gate_m=self.cfg.track_gate_m)
+
+    def _in_station(self, p_world: np.ndarray) -> bool:
+        st = self.world.station
+        if st is None:
+            return False
+        fp = next((f for f in self.world.footprints if self._is_station(f)), None)
+        return fp is not None and float(fp.signed_distance(p_world[0], p_world[1])) < 0.05
 
     def tick(self, proprio: Proprio) -> Actuation:
         self._update_body(proprio)
@@ -432,12 +441,8 @@ class MissionController:
         if old == S.VERIFY and new == S.REST_POSE:
             self._fail_target(f"missed grasp {self.cfg.max_attempts} times")
         if old == S.LITTER_LOADING and new == S.REST_POSE:
-            if self.target is not None:
-                self.target.failure = "item dropped"
-                if self.target.attempts < self.cfg.max_attempts:
-                    self._release_target("item dropped")
-                else:
-                    self._fail_target("item dropped")
+            # the item fell somewhere near the robot: perception will report it as a new item
+            self._fail_target("item dropped")
         if old == S.OPEN_GRIPPER and self.target is not None:
             self.target.status = TrackStatus.LOADED
             self.target.failure = None

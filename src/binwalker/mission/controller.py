@@ -321,8 +321,8 @@ class MissionController:
     def _search_exhausted(self, pr: Proprio) -> bool:
         if self.operator is not None:
             return self.operator.finished(pr.t)
-        if not self.can_walk:
-            return pr.t >= self.cfg.look_s
+        if not self.can_walk:  # it can only look from where it stands, each time it searches
+            return self.state == S.SEARCH and pr.t - self.t_state >= self.cfg.look_s
         return all(self._visited)
 
     def _time_to_unload(self, pr: Proprio) -> bool:

@@ -183,7 +183,7 @@ def dump(scenario: Scenario) -> str:
 
 
 # --- scenarios shipped in the package ---------------------------------------------------------
-SUITES: tuple[str, ...] = ("picnic", "hard")
+SUITES: tuple[str, ...] = ("picnic", "hard", "reach")
 
 
 def _package_dir() -> Path:

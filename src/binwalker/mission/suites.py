@@ -6,6 +6,8 @@ files equal what these functions produce, so the files and the generator never d
 - `demo_picnic`: the built-in picnic area (`world.scene.picnic_config(0)`), three bottles.
 - `picnic/picnic_NN` (20): the picnic area with three intact 0.5 L bottles at seeded free spots.
 - `hard/hard_NN` (10): crushed bottles, cans, items close to bench legs, rough ground.
+- `reach/reach_NN` (12): one item inside the standing robot's grasp workspace, no station
+  (the grasp chain with perception, without walking).
 """
 
 from __future__ import annotations
@@ -130,11 +132,30 @@ def hard_scenario(k: int) -> Scenario:
     return Scenario(f"hard_{k:02d}", PICNIC_TIME_LIMIT_S, cfg)
 
 
+def reach_scenario(k: int) -> Scenario:
+    """One item already inside the grasp workspace of the standing robot, no station: measures
+    the mission's grasp chain (perception -> IK/executor -> loading) without walking."""
+    rng = np.random.default_rng(3000 + k)
+    kind = ("bottle_500ml",) * 6 + ("bottle_500ml_crushed",) * 3 + ("can_330ml",) * 3
+    x = round(float(rng.uniform(0.68, 0.74)), 3)
+    y = round(float(rng.uniform(-0.04, 0.04)), 3)
+    yaw = round(float(rng.uniform(-math.pi, math.pi)), 3)
+    cfg = SceneConfig(
+        seed=3000 + k,
+        terrain="flat",
+        robot=Pose2D(0.0, 0.0, 0.0),
+        station=None,
+        litter=(LitterPlacement(kind[k % len(kind)], x, y, yaw),),
+    )
+    return Scenario(f"reach_{k:02d}", 30.0, cfg)
+
+
 def all_scenarios() -> dict[str, Scenario]:
     """Relative path (without .yaml) -> scenario, for every shipped file."""
     out = {"demo_picnic": demo_scenario()}
     out.update({f"picnic/picnic_{k:02d}": picnic_scenario(k) for k in range(20)})
     out.update({f"hard/hard_{k:02d}": hard_scenario(k) for k in range(10)})
+    out.update({f"reach/reach_{k:02d}": reach_scenario(k) for k in range(12)})
     return out
 
 

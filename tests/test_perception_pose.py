@@ -207,3 +207,33 @@ def test_bad_input_gives_rejections_not_exceptions():
         assert reason.strip() in out.reason
     assert touches_border(_rod_mask(0.0, centre=(40, 240)), 2)
     assert not touches_border(mask, 2)
+
+
+class _FixedSegmenter:
+    def __init__(self, dets):
+        self.dets = dets
+
+    def segment(self, rgb):
+        return self.dets
+
+
+def test_perception_update_bad_frames_give_reasons_and_tracks_persist():
+    from binwalker.perception.pipeline import Perception
+
+    pitch = np.deg2rad(30.0)
+    fwd = np.array([0.0, -np.sin(pitch), np.cos(pitch)])
+    depth, mask = _render_cylinder_depth(np.array([0.0, 0.0, 1.0]), fwd, 0.205, 0.0325)
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    T_base_cam = np.eye(4)
+    T_base_cam[:3, 3] = [0.3, 0.0, 0.0]
+    per = Perception(_FixedSegmenter([_det(mask)]))
+    for bad in (np.full_like(depth, np.nan), np.zeros_like(depth)):
+        assert per.update(rgb, bad, K, T_base_cam, 0.0) == []
+        assert per.last_rejections[0].reason == "no valid depth inside the mask"
+    a = per.update(rgb, depth, K, T_base_cam, 0.1)
+    b = per.update(rgb, depth, K, T_base_cam, 0.2)
+    assert len(a) == len(b) == 1 and a[0].track_id == b[0].track_id and b[0].n_obs == 2
+    np.testing.assert_allclose(b[0].p_base, [0.3, 0.0, 1.0], atol=0.006)
+    assert b[0].p_world is None and abs(float(b[0].axis_base @ fwd)) > 0.999
+    with pytest.raises(ValueError, match="must match"):
+        per.update(rgb, depth[:10], K, T_base_cam, 0.3)

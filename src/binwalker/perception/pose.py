@@ -49,6 +49,7 @@ class PoseConfig:
     # a 2D axis that perspective, the end cap or the neck tilt off the projected item axis);
     # "cylinder": "cloud", then a least-squares cylinder fit for bottles and cans.
     axis_method: str = "cylinder"
+    fit_points: int = 400  # points used by the cylinder fit (evenly subsampled)
     radius_limits: tuple[float, float] = (0.01, 0.06)  # [m]
 
 
@@ -237,11 +238,9 @@ def wide_part(
     if hi - lo < 1e-6:
         return np.ones(points.shape[0], bool)
     b = np.clip(((s - lo) / (hi - lo) * n_bins).astype(int), 0, n_bins - 1)
-    spread = np.zeros(n_bins)
-    for k in range(n_bins):
-        sel = b == k
-        if sel.sum() >= 5:
-            spread[k] = float(np.sqrt(np.mean(np.sum(perp[sel] ** 2, axis=1))))
+    count = np.bincount(b, minlength=n_bins)
+    sq = np.bincount(b, weights=np.einsum("ij,ij->i", perp, perp), minlength=n_bins)
+    spread = np.where(count >= 5, np.sqrt(sq / np.maximum(count, 1)), 0.0)
     good = spread >= keep * spread.max()
     return good[b]
 
@@ -260,20 +259,25 @@ def body_axis(points: np.ndarray, init: np.ndarray, iterations: int = 2) -> np.n
 
 
 def fit_cylinder(
-    points: np.ndarray, a0: np.ndarray, c0: np.ndarray, r0: float, f_scale: float = 0.003
+    points: np.ndarray,
+    a0: np.ndarray,
+    c0: np.ndarray,
+    r0: float,
+    f_scale: float = 0.003,
+    iterations: int = 15,
 ) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """Least-squares cylinder through surface points (N, 3) [m], started from axis a0 through
-    c0 with radius r0: minimises sum rho(|(p - c) x a| - r) with a soft-L1 loss (scale
-    f_scale [m]) over 2 direction, 2 position and 1 radius parameters.
+    """Robust least-squares cylinder through surface points (N, 3) [m], started from axis a0
+    through c0 with radius r0: Levenberg-Marquardt with iteratively re-weighted residuals
+    |(p - c) x a| - r (weights of a soft-L1 loss with scale f_scale [m]) over 2 direction,
+    2 position and 1 radius parameters.
 
     Returns (unit axis (3,), a point on the axis (3,), radius [m], rms residual [m]).
     """
-    from scipy.optimize import least_squares
-
     a0 = a0 / np.linalg.norm(a0)
     e1 = np.cross(a0, [1.0, 0.0, 0.0] if abs(a0[0]) < 0.9 else [0.0, 1.0, 0.0])
     e1 /= np.linalg.norm(e1)
     e2 = np.cross(a0, e1)
+    sq = np.einsum("ij,ij->i", points, points)
 
     def unpack(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
         a = a0 + x[0] * e1 + x[1] * e2
@@ -281,18 +285,43 @@ def fit_cylinder(
 
     def residual(x: np.ndarray) -> np.ndarray:
         a, c, r = unpack(x)
-        return np.linalg.norm(np.cross(points - c, a), axis=1) - r
+        s = points @ a - c @ a
+        dd = sq - 2.0 * (points @ c) + c @ c
+        return np.sqrt(np.maximum(dd - s * s, 0.0)) - r
 
-    sol = least_squares(
-        residual,
-        np.array([0.0, 0.0, 0.0, 0.0, r0]),
-        loss="soft_l1",
-        f_scale=f_scale,
-        max_nfev=50,
-        x_scale=np.array([0.1, 0.1, 0.01, 0.01, 0.01]),
-    )
-    a, c, r = unpack(sol.x)
-    return a, c, float(r), float(np.sqrt(np.mean(sol.fun**2)))
+    def cost(res: np.ndarray) -> float:
+        return float(np.sum(2.0 * f_scale**2 * (np.sqrt(1.0 + (res / f_scale) ** 2) - 1.0)))
+
+    x = np.array([0.0, 0.0, 0.0, 0.0, r0])
+    h = np.array([1e-5, 1e-5, 1e-6, 1e-6, 1e-6])
+    res = residual(x)
+    c_now, lam = cost(res), 1e-3
+    for _ in range(iterations):
+        J = np.empty((res.size, 5))
+        for k in range(5):
+            xk = x.copy()
+            xk[k] += h[k]
+            J[:, k] = (residual(xk) - res) / h[k]
+        w = 1.0 / np.sqrt(1.0 + (res / f_scale) ** 2)
+        JtW = J.T * w
+        A = JtW @ J
+        g = JtW @ res
+        step_ok = False
+        for _ in range(5):
+            try:
+                dx = -np.linalg.solve(A + lam * np.diag(np.diag(A) + 1e-12), g)
+            except np.linalg.LinAlgError:
+                break
+            res_new = residual(x + dx)
+            c_new = cost(res_new)
+            if c_new < c_now:
+                x, res, c_now, lam, step_ok = x + dx, res_new, c_new, lam / 3.0, True
+                break
+            lam *= 4.0
+        if not step_ok or float(np.max(np.abs(dx) / (h * 100.0))) < 1e-3:
+            break
+    a, c, r = unpack(x)
+    return a, c, float(r), float(np.sqrt(np.mean(res**2)))
 
 
 def axial_extent_centre(
@@ -339,13 +368,25 @@ def estimate_item(
         return Rejection(
             det.cls, det.score, f"mask shape {mask.shape} != depth shape {depth.shape}"
         )
-    if not mask.any():
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
         return Rejection(det.cls, det.score, "empty mask")
-    m = refine_mask(mask, cfg.open_px, cfg.close_px)
+    # Work on the mask's bounding box (+ margin): cost scales with the item, not the frame.
+    H, W = mask.shape
+    pad = max(cfg.open_px, cfg.close_px) + 2
+    v0, v1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, H)
+    u0, u1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, W)
+    m = refine_mask(mask[v0:v1, u0:u1], cfg.open_px, cfg.close_px)
+    depth = np.asarray(depth[v0:v1, u0:u1], dtype=np.float32)
+    K = K.copy()
+    K[0, 2] -= u0
+    K[1, 2] -= v0
     n = int(m.sum())
     if n < cfg.min_pixels:
         return Rejection(det.cls, det.score, f"mask too small ({n} px < {cfg.min_pixels})")
-    if touches_border(m, cfg.border_margin):
+    mr, mc = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+    b = cfg.border_margin
+    if b > 0 and (v0 + mr[0] < b or u0 + mc[0] < b or v0 + mr[-1] >= H - b or u0 + mc[-1] >= W - b):
         return Rejection(det.cls, det.score, "mask touches the image border (item truncated)")
     valid = m & np.isfinite(depth) & (depth > 0)
     if int(valid.sum()) < cfg.min_depth_samples:
@@ -381,6 +422,7 @@ def estimate_item(
                     and pts3.shape[0] >= 30
                 ):
                     body = pts3[wide_part(pts3, axis)]
+                    body = body[:: max(1, body.shape[0] // cfg.fit_points)]
                     c0 = centre_correction(body.mean(axis=0), radius, axis)
                     a_fit, c_fit, r_fit, _ = fit_cylinder(body, axis, c0, radius)
                     lo, hi = cfg.radius_limits

@@ -288,6 +288,13 @@ class MissionController:
         if fallen and not self._fallen:
             self.fall_count += 1
         self._fallen = fallen
+        if (
+            self.operator is not None
+            and self.state in (S.WALK_TO_STATION, S.APPROACH, S.REPOSITION)
+            and self.operator.finished(pr.t)
+            and self._blocked is None
+        ):
+            self._block("the operator ended the run before getting there")
         # walking progress (stall detection)
         if self.state in WALK_STATES and self._path_goal is not None and self.operator is None:
             gx, gy, _ = self._path_goal

@@ -262,4 +262,6 @@ def test_operator_drives_and_the_state_machine_grasps_on_its_own() -> None:
     # the operator walked 0.9 m; the item came into the workspace and the chain ran by itself
     assert world.x == pytest.approx(0.9, abs=0.05)
     assert mission.tracks[0].status == TrackStatus.LOADED
-    assert mission.state == S.WALK_TO_STATION or mission.state == S.DONE
+    # the operator finished without driving to the station: the run ends and says why
+    assert mission.state == S.ABORTED
+    assert "operator ended the run" in mission.abort_reason

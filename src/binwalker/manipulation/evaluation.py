@@ -11,7 +11,7 @@ import numpy as np
 
 from binwalker.locomotion.interface import BaseCommand, StandingLegs
 from binwalker.manipulation.executor import GraspExecutor, solve_grasp_chain
-from binwalker.manipulation.grasp import plan_grasp, top_down_seed
+from binwalker.manipulation.grasp import plan_grasp, top_down_seeds
 from binwalker.manipulation.ik import ArmIK, IKState
 from binwalker.manipulation.primitives import PrimitiveSequence, PrimitiveUnavailableError
 from binwalker.manipulation.sim import (
@@ -132,8 +132,9 @@ def run_unload_trial(n_items: int = 1, seed: int = 0) -> tuple[bool, str]:
 def reachable_poses(
     ik: ArmIK, n: int, rng: np.random.Generator, kind: str = "bottle_500ml"
 ) -> list[tuple[float, float, float]]:
-    """n random ground poses (x, y, yaw) in x 0.3-0.9 m, |y| <= 0.4 m whose grasp the IK
-    reaches (with base height and pitch): the "random reachable poses" of the eval."""
+    """n random ground poses (x, y, yaw) in x 0.3-0.9 m, |y| <= 0.4 m whose grasp chain
+    (grasp with base height and pitch, pre-grasp, lift) the IK solves from the standing pose
+    and from one 1 cm lower and 0.01 rad pitched: the "random reachable poses" of the eval."""
     out = []
     h0 = C.NOMINAL_BASE_HEIGHT - 0.0125 - 0.008
     z = litter_spec(kind).rest_height
@@ -143,7 +144,8 @@ def reachable_poses(
         x, y, yaw = rng.uniform(0.3, 0.9), rng.uniform(-0.4, 0.4), rng.uniform(-np.pi, np.pi)
         axis = np.array([np.cos(yaw), np.sin(yaw), 0.0]) if litter_spec(kind).has_axis else None
         plan = plan_grasp(kind, np.array([x, y, z]), axis)
-        if solve_grasp_chain(ik, plan, IKState(h0, 0.0, C.ARM_REST_Q)).ok:
+        starts = (IKState(h0, 0.0, C.ARM_REST_Q), IKState(h0 - 0.01, 0.01, C.ARM_REST_Q))
+        if all(solve_grasp_chain(ik, plan, s).ok for s in starts):
             out.append((float(x), float(y), float(yaw)))
     return out
 
@@ -197,10 +199,10 @@ def bench_ik(step_xy: float = 0.05, n_yaw: int = 8, kind: str = "bottle_500ml") 
                 plan = plan_grasp(
                     kind, np.array([x, y, z]), np.array([np.cos(yaw), np.sin(yaw), 0])
                 )
-                seed = top_down_seed(plan.centre, plan.yaw)
+                seeds = top_down_seeds(plan.centre, plan.yaw)
                 for allow_base in (True, False):
                     res = ik.solve(
-                        plan.grasp, IKState(h0, 0.0, C.ARM_REST_Q), allow_base, seeds=(seed,)
+                        plan.grasp, IKState(h0, 0.0, C.ARM_REST_Q), allow_base, seeds=seeds
                     )
                     times.append(res.solve_ms)
                     if res.success:

@@ -33,9 +33,16 @@ from binwalker.manipulation.grasp import (
     GraspPlan,
     grasp_holds_item,
     plan_grasp,
-    top_down_seed,
+    top_down_seeds,
 )
-from binwalker.manipulation.ik import ArmIK, IKResult, IKState, ToolTarget, default_ik
+from binwalker.manipulation.ik import (
+    FAIL_OUT_OF_REACH,
+    ArmIK,
+    IKResult,
+    IKState,
+    ToolTarget,
+    default_ik,
+)
 from binwalker.manipulation.primitives import PrimitiveRunner, make_primitive
 from binwalker.manipulation.sim import RobotObs
 from binwalker.manipulation.trajectory import JointTrajectory, Keyframe
@@ -83,8 +90,8 @@ def solve_grasp_chain(
 ) -> GraspChain:
     """Grasp IK (base free if `allow_base`), then the highest reachable pre-grasp and lift
     (`PRE_HEIGHTS`, `LIFT_HEIGHTS`) with the base fixed at the grasp solution."""
-    seed = top_down_seed(plan.centre, plan.yaw)
-    grasp = ik.solve(plan.grasp, state, allow_base=allow_base, seeds=(seed,))
+    seeds = top_down_seeds(plan.centre, plan.yaw)
+    grasp = ik.solve(plan.grasp, state, allow_base=allow_base, seeds=seeds)
     if not grasp.success:
         return GraspChain(False, grasp, message=f"grasp pose unreachable ({grasp.reason}): "
                           f"{grasp.message}")  # fmt: skip
@@ -124,6 +131,7 @@ class GraspExecutor:
         axis_world: np.ndarray | None,
         ik: ArmIK | None = None,
         base_offset_bias: float = 0.0,
+        near_tolerance: float = 0.01,
     ) -> None:
         self.kind = kind
         self.pos_world = np.asarray(pos_world, float)
@@ -132,6 +140,8 @@ class GraspExecutor:
         # The IK's heights are absolute; a leg controller that stands `bias` [m] above the
         # height it is commanded (StandingLegs: -0.0125 m) gets the offset minus the bias.
         self.base_offset_bias = base_offset_bias
+        # [m] after the base settled, an arm-only solution this close is good enough to descend
+        self.near_tolerance = near_tolerance
         self.state = "plan"
         self.failure = ""
         self.t = 0.0
@@ -166,14 +176,6 @@ class GraspExecutor:
         c = obs.world_to_ground(self.pos_world)
         a = None if self.axis_world is None else obs.world_dir_to_ground(self.axis_world)
         return plan_grasp(self.kind, c, a)
-
-    def _solve(self, target, obs: RobotObs, q_arm: np.ndarray, allow_base: bool) -> IKResult:
-        assert self.plan is not None
-        seed = top_down_seed(self.plan.centre, self.plan.yaw)
-        state = IKState(obs.base_height, obs.base_pitch, q_arm)
-        res = self.ik.solve(target, state, allow_base=allow_base, seeds=(seed,))
-        self.ik_solve_ms.append(res.solve_ms)
-        return res
 
     def _start_traj(self, q_to: np.ndarray, gripper: float, speed: float, hold: float = 0.0):
         assert self._q_cmd is not None
@@ -293,6 +295,22 @@ class GraspExecutor:
         state = IKState(obs.base_height, obs.base_pitch, self._q_grasp)
         chain = solve_grasp_chain(self.ik, self.plan, state, allow_base=False)
         self._record(chain)
+        g = chain.grasp
+        if not chain.ok and g.reason == FAIL_OUT_OF_REACH and g.pos_error <= self.near_tolerance:
+            # The legs stopped a few mm short of the IK's base pose at its limits: descend to
+            # the closest arm pose (the jaws' side margin absorbs it), lift as high as reachable.
+            lift = self.ik.solve(
+                self.plan.lift, IKState(obs.base_height, obs.base_pitch, g.q_arm), allow_base=False
+            )
+            self._q_grasp = g.q_arm
+            self._q_lift = (
+                lift.q_arm
+                if lift.pos_error < 0.05
+                else g.q_arm + np.array([0.0, -0.3, 0.3, 0.0, 0.0, 0.0])
+            )
+            self._start_traj(g.q_arm, self.plan.jaw_open, 0.3)
+            self._go("descend")
+            return
         if not chain.ok:
             self._replans += 1
             if self._replans > 2:

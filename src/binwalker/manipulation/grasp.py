@@ -36,6 +36,7 @@ JAW_OPEN_NARROW = -1.2  # [rad] opening for items up to 70 mm wide
 JAW_OPEN_WIDE = -1.5  # [rad] for wider items
 CLOSED_ON_AIR = -0.15  # [rad]: a gripper joint above this after closing holds nothing
 SQUEEZE_TARGET = 0.1  # [rad] closing target (past closed, for a squeeze)
+SEED_Q1_LIMIT = 0.42  # [rad] joint1 of the clipped IK seeds
 
 
 @dataclass(frozen=True)
@@ -170,6 +171,24 @@ def top_down_seed(c_ground: np.ndarray, yaw: float) -> np.ndarray:
     q6 = wrap(q1 + np.pi / 2 - yaw)
     q = np.array([q1, q2, q3, np.pi / 2 - q2 - q3, 0.0, q6])
     return np.clip(q, C.ARM_Q_LOWER, C.ARM_Q_UPPER)
+
+
+def top_down_seeds(c_ground: np.ndarray, yaw: float) -> tuple[np.ndarray, ...]:
+    """A few IK seeds for a top-down grasp: `top_down_seed`, a more folded variant, and both
+    with joint1 limited to +-SEED_Q1_LIMIT (the cabinet front stops the shoulder beyond it)."""
+    base = top_down_seed(c_ground, yaw)
+    folded = base.copy()
+    folded[1], folded[2] = 2.5, -2.1
+    folded[3] = np.pi / 2 - folded[1] - folded[2]
+    seeds = [base, folded]
+    if abs(base[0]) > SEED_Q1_LIMIT:
+        for q in (base, folded):
+            q = q.copy()
+            turn = q[0] - np.clip(q[0], -SEED_Q1_LIMIT, SEED_Q1_LIMIT)
+            q[0] -= turn
+            q[4] = np.clip(turn, C.ARM_Q_LOWER[4], C.ARM_Q_UPPER[4])  # wrist yaw takes the rest
+            seeds.append(q)
+    return tuple(np.clip(q, C.ARM_Q_LOWER, C.ARM_Q_UPPER) for q in seeds)
 
 
 def grasp_holds_item(gripper_q: float, threshold: float = CLOSED_ON_AIR) -> bool:

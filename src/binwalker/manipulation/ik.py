@@ -49,6 +49,7 @@ FAIL_BAD_INPUT = "bad_input"
 MAX_REACH = 0.84
 # How far a measured base pose may lie outside the IK's ranges for an arm-only solve [m], [rad].
 MEASURED_MARGIN = (0.03, 0.05)
+PENETRATION_TOL = 0.001  # [m] a solution overlapping an obstacle by more is refused
 
 
 @dataclass(frozen=True)
@@ -97,7 +98,7 @@ class IKConfig:
     success_pos: float = 0.005  # [m]
     success_ori: float = np.deg2rad(3.0)  # [rad]
     min_dist_ground: float = 0.002  # [m], jaw tips may come close to the ground
-    min_dist_body: float = 0.01  # [m] to trunk, cabinet, handle, camera
+    min_dist_body: float = 0.004  # [m] to trunk, cabinet, handle, camera
     solver: str = "daqp"
     avoid: tuple[str, ...] = ENV_GEOMS  # environment geoms the arm keeps away from
     height_range: tuple[float, float] = (C.NOMINAL_BASE_HEIGHT - 0.10, C.NOMINAL_BASE_HEIGHT + 0.05)
@@ -190,6 +191,9 @@ class ArmIK:
             ),
         ]
         self.freeze_base = [mink.DofFreezingTask(model, dof_indices=[0, 1])]
+        avoided = ([ground] if "ik_ground" in cfg.avoid else []) + bodies
+        self._pairs = [(g1, g2) for g1 in self.reduced.arm_geoms for g2 in avoided]
+        self._fromto = np.zeros(6)
         self._site = model.site(C.TOOL_SITE).id
         self._lower = model.jnt_range[:, 0].copy()
         self._upper = model.jnt_range[:, 1].copy()
@@ -213,6 +217,19 @@ class ArmIK:
             )
             self._wide_ik = ArmIK(wide)
         return self._wide_ik
+
+    def penetration(self, q: np.ndarray) -> tuple[float, str]:
+        """Deepest penetration [m] (> 0 when geoms overlap) between the arm and the avoided
+        environment geoms at reduced configuration `q`, and the pair's names."""
+        self.configuration.update(np.asarray(q, float))
+        m, d = self.model, self.configuration.data
+        worst, pair = 0.0, ""
+        for g1, g2 in self._pairs:
+            dist = mujoco.mj_geomDistance(m, d, g1, g2, 0.01, self._fromto)
+            if -dist > worst:
+                worst = -dist
+                pair = f"{m.body(m.geom_bodyid[g1]).name}-{m.geom(g2).name}"
+        return worst, pair
 
     def tool_pose(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Forward kinematics: tool position (3,) [m] and rotation (3, 3) in the ground frame."""
@@ -260,6 +277,8 @@ class ArmIK:
         for k, q_seed_arm in enumerate((*seeds, q_start[2:])):
             q0 = q_start.copy()
             q0[2:] = np.clip(q_seed_arm, self._lower[2:], self._upper[2:])
+            if k < len(seeds) and self.penetration(q0)[0] > 0.0:
+                continue  # collision avoidance cannot leave a start inside an obstacle
             posture = q0.copy()
             posture[:2] = q_start[:2]
             if posture_q_arm is not None:
@@ -272,7 +291,6 @@ class ArmIK:
                 best = (q, pe, oe, it)
             if pe <= self.cfg.success_pos and oe <= self.cfg.success_ori:
                 break
-            del k
         ms = (time.perf_counter() - t0) * 1e3
         if best is None:
             return IKResult(
@@ -282,6 +300,11 @@ class ArmIK:
         q, pe, oe, _ = best
         success = pe <= self.cfg.success_pos and oe <= self.cfg.success_ori
         reason, message = ("", "") if success else self._diagnose(q, target, pe, oe)
+        depth, pair = self.penetration(q)
+        if success and depth > PENETRATION_TOL:
+            success, reason = False, FAIL_COLLISION
+            message = f"solution penetrates {pair} by {depth * 1000:.1f} mm"
+        ms = (time.perf_counter() - t0) * 1e3
         h, th = float(q[0]), float(q[1])
         return IKResult(success, q[2:].copy(), h, th, pe, oe, iters_total, ms, reason, message)
 
@@ -332,7 +355,8 @@ class ArmIK:
         for g1 in self.reduced.arm_geoms:
             for g2 in self.reduced.env_geoms:
                 dist = mujoco.mj_geomDistance(model, data, g1, g2, 0.05, fromto)
-                lim = self.cfg.min_dist_ground if g2 == self.reduced.ground_geom else 0.01
+                on_ground = g2 == self.reduced.ground_geom
+                lim = self.cfg.min_dist_ground if on_ground else self.cfg.min_dist_body
                 if dist < lim + 0.003:
                     b = model.body(model.geom_bodyid[g1]).name
                     close.append(f"{b}-{model.geom(g2).name}")

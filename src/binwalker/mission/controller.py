@@ -35,6 +35,7 @@ from binwalker.mission.planner import (
     Twist,
     VelocityLimits,
     astar,
+    at_least,
     build_grid,
     follow_path,
     wrap,
@@ -720,14 +721,15 @@ class MissionController:
         dist = math.hypot(p[0], p[1])
         lim = self.cfg.limits
         if dist < self._standoff + 0.45:
-            # close: servo the item's estimate to (standoff, 0) in the base frame
+            # close: servo the item's estimate to (standoff, 0) in the base frame; stop inside
+            # the grasp workspace, and never command less than the policy reliably tracks
             ex, ey = p[0] - self._standoff, p[1]
             e_yaw = math.atan2(p[1], max(p[0], 0.2))
-            vx = float(np.clip(0.8 * ex, -lim.vx, lim.vx))
-            vy = float(np.clip(0.8 * ey, -lim.vy, lim.vy))
-            wz = float(np.clip(1.2 * e_yaw, -lim.wz, lim.wz))
-            if abs(ex) < 0.02 and abs(ey) < 0.02:
+            if abs(ex) < 0.05 and abs(ey) < 0.6 * self.cfg.workspace_y:
                 return Twist()
+            vx = at_least(0.8 * ex, 0.08, lim.vx) if abs(ex) >= 0.05 else 0.0
+            vy = at_least(0.8 * ey, 0.06, lim.vy) if abs(ey) >= 0.03 else 0.0
+            wz = float(np.clip(1.2 * e_yaw, -lim.wz, lim.wz))
             return Twist(vx, vy, wz)
         if self._path_goal is None:
             goal = self._approach_goal(pr)

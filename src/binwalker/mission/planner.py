@@ -223,6 +223,14 @@ class Twist:
     wz: float = 0.0
 
 
+MIN_SPEED = Twist(0.06, 0.05, 0.1)
+
+
+def at_least(v: float, v_min: float, v_max: float) -> float:
+    """v clipped to [-v_max, v_max] with magnitude at least v_min (sign kept)."""
+    return float(math.copysign(min(max(abs(v), v_min), v_max), v))
+
+
 def follow_path(
     pose: Pose2D,
     path: Sequence[tuple[float, float]],
@@ -231,12 +239,14 @@ def follow_path(
     lookahead: float = 0.5,
     goal_tol: float = 0.08,
     yaw_tol: float = 0.08,
+    min_speed: Twist = MIN_SPEED,
 ) -> tuple[Twist, bool]:
     """Pure-pursuit command toward `path` (world points) from `pose`; returns (twist, arrived).
 
     Far from the end the base turns toward a look-ahead point and walks forward (slowing when
     the heading error is large, turning in place above 0.6 rad). Within 0.4 m of the end it moves
-    omnidirectionally onto the end point, then turns to `goal_yaw` (if given).
+    omnidirectionally onto the end point, then turns to `goal_yaw` (if given). Nonzero
+    commands near the end are at least `min_speed` (a learned policy may not track tinier ones).
     """
     ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
     dist_end = math.hypot(ex, ey)
@@ -247,11 +257,11 @@ def follow_path(
         e_yaw = wrap(goal_yaw - pose.yaw)
         if abs(e_yaw) < yaw_tol:
             return Twist(), True
-        return Twist(wz=float(np.clip(1.5 * e_yaw, -limits.wz, limits.wz))), False
+        return Twist(wz=at_least(1.5 * e_yaw, min_speed.wz, limits.wz)), False
     if dist_end < 0.4:
         bx, by = c * ex + s * ey, -s * ex + c * ey  # error in the base frame
-        vx = float(np.clip(1.2 * bx, -limits.vx, limits.vx))
-        vy = float(np.clip(1.2 * by, -limits.vy, limits.vy))
+        vx = at_least(1.2 * bx, min_speed.vx, limits.vx) if abs(bx) > goal_tol / 2 else 0.0
+        vy = at_least(1.2 * by, min_speed.vy, limits.vy) if abs(by) > goal_tol / 2 else 0.0
         e_yaw = 0.0 if goal_yaw is None else wrap(goal_yaw - pose.yaw)
         return Twist(vx, vy, float(np.clip(1.0 * e_yaw, -limits.wz, limits.wz))), False
     target = _lookahead_point(pose, path, lookahead)

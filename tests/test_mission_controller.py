@@ -265,3 +265,26 @@ def test_operator_drives_and_the_state_machine_grasps_on_its_own() -> None:
     # the operator finished without driving to the station: the run ends and says why
     assert mission.state == S.ABORTED
     assert "operator ended the run" in mission.abort_reason
+
+
+@pytest.mark.slow
+def test_every_shipped_map_is_searched_and_cleared_by_the_logic() -> None:
+    """On every shipped picnic/hard map, with the kinematic base double, the search finds every
+    item, the approach reaches each and the robot unloads at the station within the time limit
+    (a check of the search, planner and unloading logic on the shipped layouts)."""
+    from binwalker.mission import scenario as scn
+    from binwalker.mission.controller import MissionConfig
+    from binwalker.mission.planner import VelocityLimits
+
+    cfg = MissionConfig(limits=VelocityLimits(0.45, 0.22, 0.45))
+    for sc in [*scn.suite("picnic"), *scn.suite("hard"), scn.builtin("demo_picnic")]:
+        world = map_from_scene(sc.scene.obstacles, sc.scene.station, sc.scene.robot)
+        manip = FakeManipulator()
+        mission = MissionController(
+            world, manip, time_limit_s=sc.time_limit_s, can_walk=True, cfg=cfg
+        )
+        kin = KinematicWorld([(it.x, it.y) for it in sc.scene.litter], sc.scene.robot)
+        _run(mission, kin, manip, sc.time_limit_s)
+        assert mission.state == S.DONE, (sc.name, mission.abort_reason)
+        statuses = [tr.status for tr in mission.tracks]
+        assert statuses.count(TrackStatus.UNLOADED) == len(sc.scene.litter), sc.name

@@ -19,9 +19,23 @@ def _train(args: argparse.Namespace) -> int:
         resume=args.resume,
         seed=args.seed,
         init_from=Path(args.init_from) if args.init_from else None,
+        reward_overrides=_parse_overrides(args.reward),
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
+
+
+def _parse_overrides(items: list[str]) -> dict[str, float]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            out[key] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep:
+            raise SystemExit(f"error: --reward {item!r} must be TERM=WEIGHT, e.g. base_height=3")
+    return out
 
 
 def register(groups: dict[str, Any]) -> None:
@@ -33,6 +47,13 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
     p.add_argument("--init-from", default=None, help="checkpoint to start a new run from")
+    p.add_argument(
+        "--reward",
+        action="append",
+        default=[],
+        metavar="TERM=WEIGHT",
+        help="override a reward weight of a new run (repeatable)",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_train)
     _register_more(groups)

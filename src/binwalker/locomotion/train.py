@@ -49,8 +49,12 @@ def train(
     resume: bool = False,
     seed: int = 0,
     init_from: Path | None = None,
+    reward_overrides: dict[str, float] | None = None,
 ) -> dict[str, Any]:
-    """Train for `iterations` PPO iterations; returns the training report."""
+    """Train for `iterations` PPO iterations; returns the training report.
+
+    reward_overrides: reward weights replacing the defaults of a new run (`--reward k=v`).
+    """
     from rsl_rl.runners import OnPolicyRunner
 
     from binwalker.locomotion.env import LocomotionEnv
@@ -66,6 +70,10 @@ def train(
         env_cfg.seed = seed
         if num_envs is not None:
             env_cfg.num_envs = num_envs
+        for key, value in (reward_overrides or {}).items():
+            if key not in env_cfg.rewards:
+                raise KeyError(f"unknown reward {key!r}; expected one of {sorted(env_cfg.rewards)}")
+            env_cfg.rewards[key] = float(value)
         (run_dir / "config.yaml").write_text(
             yaml.safe_dump({"env": to_dict(env_cfg), "ppo": ppo_cfg}, sort_keys=False)
         )

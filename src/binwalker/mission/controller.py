@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from binwalker.locomotion.interface import BaseCommand
+from binwalker.mission.behaviours import approach_pose, search_route, servo_to_item, unloading_pose
 from binwalker.mission.interfaces import (
     GRASP_PHASES,
     ArmGoal,
@@ -35,7 +36,6 @@ from binwalker.mission.planner import (
     Twist,
     VelocityLimits,
     astar,
-    at_least,
     build_grid,
     follow_path,
     wrap,
@@ -185,7 +185,15 @@ class MissionController:
             near = build_grid([st], world.bounds, inflation=self.cfg.station_inflation)
             grid.occupied |= near.occupied
         self.station_grid = grid
-        self.route = self._search_route((world.start.x, world.start.y))
+        self.route = search_route(
+            world.footprints,
+            world.bounds,
+            (world.start.x, world.start.y),
+            self.grid,
+            self.cfg.search_spacing,
+            self.cfg.search_margin,
+        )
+        self._station_pose: Pose2D | None = None
         self._visited = [False] * len(self.route)
         self._wp: int | None = None  # index of the waypoint being walked to
         if not can_walk:
@@ -365,22 +373,16 @@ class MissionController:
         settled = pr.t - self._t_slow >= self.cfg.settle_s
         return lo <= p[0] <= hi and abs(p[1]) <= self.cfg.workspace_y and settled
 
-    def station_pose(self) -> Pose2D | None:
-        """Unloading pose: beside the station with it on the robot's right (-y), where the
-        cabinet's door drops the litter; the free one of the two sides nearest the robot."""
-        st = self.world.station
-        if st is None:
+    def station_pose(self, near: tuple[float, float] | None = None) -> Pose2D | None:
+        """The unloading pose beside the station (chosen once per walk to the station)."""
+        if self.world.station is None:
             return None
-        best = None
-        for yaw in (st.yaw, st.yaw + math.pi, st.yaw + math.pi / 2, st.yaw - math.pi / 2):
-            half = _half_along_y(st, yaw)
-            d = half + (self.cfg.station_offset - 0.30)
-            x, y = st.x - d * math.sin(yaw), st.y + d * math.cos(yaw)
-            if self.station_grid.is_free(x, y):
-                cand = Pose2D(x, y, wrap(yaw))
-                if best is None:
-                    best = cand
-        return best
+        if near is not None or self._station_pose is None:
+            near = near or (self.world.start.x, self.world.start.y)
+            self._station_pose = unloading_pose(
+                self.world.station, self.station_grid, self.cfg.station_offset, near
+            )
+        return self._station_pose
 
     def _at_station(self, pr: Proprio) -> bool:
         pose = self.station_pose()
@@ -532,17 +534,13 @@ class MissionController:
         return lo <= p[0] <= hi and abs(p[1]) <= self.cfg.workspace_y
 
     def _approach_goal(self, pr: Proprio) -> tuple[float, float, float] | None:
-        """A free base pose facing the item with the item `standoff` ahead; the direction
-        closest to the current bearing first."""
         assert self.target is not None
-        tx, ty = float(self.target.p_world[0]), float(self.target.p_world[1])
-        bearing = math.atan2(ty - pr.p_world[1], tx - pr.p_world[0])
-        for k in sorted(range(16), key=lambda k: abs(wrap(k * math.pi / 8 - bearing))):
-            h = k * math.pi / 8
-            x, y = tx - self._standoff * math.cos(h), ty - self._standoff * math.sin(h)
-            if self.grid.is_free(x, y):
-                return (x, y, wrap(h))
-        return None
+        return approach_pose(
+            (float(self.target.p_world[0]), float(self.target.p_world[1])),
+            (float(pr.p_world[0]), float(pr.p_world[1])),
+            self._standoff,
+            self.grid,
+        )
 
     def _set_goal(self, goal: tuple[float, float, float | None] | None) -> None:
         self._path_goal = goal
@@ -617,7 +615,7 @@ class MissionController:
         self.goal, self.gripper = goal, float(self.session.gripper)
 
     def _enter_walk_to_station(self, pr: Proprio) -> None:
-        pose = self.station_pose()
+        pose = self.station_pose(near=(float(pr.p_world[0]), float(pr.p_world[1])))
         if pose is None:
             self._block("no free unloading pose beside the station (map)")
             return
@@ -721,16 +719,7 @@ class MissionController:
         dist = math.hypot(p[0], p[1])
         lim = self.cfg.limits
         if dist < self._standoff + 0.45:
-            # close: servo the item's estimate to (standoff, 0) in the base frame; stop inside
-            # the grasp workspace, and never command less than the policy reliably tracks
-            ex, ey = p[0] - self._standoff, p[1]
-            e_yaw = math.atan2(p[1], max(p[0], 0.2))
-            if abs(ex) < 0.05 and abs(ey) < 0.6 * self.cfg.workspace_y:
-                return Twist()
-            vx = at_least(0.8 * ex, 0.08, lim.vx) if abs(ex) >= 0.05 else 0.0
-            vy = at_least(0.8 * ey, 0.06, lim.vy) if abs(ey) >= 0.03 else 0.0
-            wz = float(np.clip(1.2 * e_yaw, -lim.wz, lim.wz))
-            return Twist(vx, vy, wz)
+            return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
         if self._path_goal is None:
             goal = self._approach_goal(pr)
             if goal is None:
@@ -754,56 +743,9 @@ class MissionController:
         )
         return twist
 
-    def _search_route(self, start: tuple[float, float] = (0.0, 0.0)) -> list[tuple[float, float]]:
-        """Search route: rows `search_spacing` apart over the search area (the map's objects and
-        the start, grown by `search_margin`), swept back and forth (boustrophedon) from the
-        corner nearest `start`; points 1.2 m apart, free cells only."""
-        prints = self.world.footprints
-        px = [start[0]] + [p.x for p in prints]
-        py = [start[1]] + [p.y for p in prints]
-        m = self.cfg.search_margin
-        bx0, bx1, by0, by1 = self.world.bounds
-        xmin, xmax = max(bx0 + 0.6, min(px) - m), min(bx1 - 0.6, max(px) + m)
-        ymin, ymax = max(by0 + 0.6, min(py) - m), min(by1 - 0.6, max(py) + m)
-        xs = np.arange(xmin, xmax + 1e-9, 1.2)
-        ys = np.arange(ymin, ymax + 1e-9, self.cfg.search_spacing)
-        if abs(ys[-1] - start[1]) < abs(ys[0] - start[1]):
-            ys = ys[::-1]
-        if abs(xs[-1] - start[0]) < abs(xs[0] - start[0]):
-            xs = xs[::-1]
-        route = []
-        for r, y in enumerate(ys):
-            for x in xs if r % 2 == 0 else xs[::-1]:
-                if self.grid.is_free(x, y):
-                    route.append((float(x), float(y)))
-        return route
-
     def _is_station(self, fp: Footprint) -> bool:
         st = self.world.station
         return st is not None and abs(fp.x - st.x) < 1e-9 and abs(fp.y - st.y) < 1e-9
-
-
-def _half_along_y(st: Pose2D, yaw: float) -> float:
-    """Half extent of the station's footprint along the robot's y axis for robot heading yaw."""
-    from binwalker.world.scene import STATION_SIZE
-
-    rel = wrap(yaw - st.yaw)
-    along_x = abs(math.cos(rel)) < 0.5  # robot y is along station x
-    return STATION_SIZE[0] / 2 if along_x else STATION_SIZE[1] / 2
-
-
-def sequence(name: str, motions: list[ArmMotion]) -> ArmMotion:
-    """Motions played back to back as one."""
-    starts = np.cumsum([0.0] + [m.duration for m in motions[:-1]])
-    total = float(sum(m.duration for m in motions))
-
-    def sample(t: float):
-        for start, m in zip(starts[::-1], motions[::-1], strict=True):
-            if t >= start:
-                return m.sample(min(t - start, m.duration))
-        return motions[0].sample(0.0)
-
-    return ArmMotion(name, total, sample)
 
 
 def map_from_scene(

@@ -1,0 +1,70 @@
+"""Walking behaviours on the prior map (pure functions)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from binwalker.mission.behaviours import (
+    approach_pose,
+    search_route,
+    servo_to_item,
+    unloading_pose,
+)
+from binwalker.mission.planner import VelocityLimits, build_grid, footprints
+from binwalker.world.scene import Obstacle, Pose2D
+
+BOUNDS = (-2.0, 6.0, -4.0, 4.0)
+
+
+def test_unloading_pose_puts_the_station_on_the_right_and_avoids_blocked_sides() -> None:
+    st = Pose2D(2.0, 0.0, 0.0)
+    grid = build_grid(footprints([], st), BOUNDS, inflation=0.15)
+    pose = unloading_pose(st, grid, 0.5, near=(2.0, 3.0))
+    assert pose is not None and math.isclose(pose.x, 2.0) and math.isclose(pose.y, 0.5)
+    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+    rel = np.array(
+        [c * (st.x - pose.x) + s * (st.y - pose.y), -s * (st.x - pose.x) + c * (st.y - pose.y)]
+    )
+    assert np.allclose(rel, [0.0, -0.5], atol=1e-9)  # station 0.5 m to the robot's right
+    # a bench along the station's +y side: the robot must use another side
+    bench = Obstacle("bench", 2.0, 0.75, 0.0)
+    grid = build_grid(footprints([bench], st), BOUNDS, inflation=0.15)
+    other = unloading_pose(st, grid, 0.5, near=(2.0, 3.0))
+    assert other is not None and other.y < 0.4
+
+
+def test_approach_pose_faces_the_item_from_a_free_side() -> None:
+    bench = Obstacle("bench", 3.0, 0.0, math.pi / 2)  # wall between robot and item side
+    grid = build_grid(footprints([bench], None), BOUNDS)
+    x, y, yaw = approach_pose((3.5, 0.0), (0.0, 0.0), 0.65, grid)
+    assert grid.is_free(x, y)
+    assert math.isclose(math.hypot(3.5 - x, 0.0 - y), 0.65, abs_tol=1e-9)
+    assert abs(math.atan2(-y, 3.5 - x) - yaw) < 1e-9  # facing the item
+    free = build_grid([], BOUNDS)
+    x, y, yaw = approach_pose((3.5, 0.0), (0.0, 0.0), 0.65, free)
+    assert math.isclose(x, 2.85) and abs(y) < 1e-9 and abs(yaw) < 1e-9  # straight in
+
+
+def test_servo_stops_in_the_workspace_and_never_creeps() -> None:
+    lim = VelocityLimits()
+    assert servo_to_item(np.array([0.66, 0.01, 0.0]), 0.65, lim, 0.05).vx == 0.0
+    tw = servo_to_item(np.array([0.75, 0.0, 0.0]), 0.65, lim, 0.05)
+    assert tw.vx >= 0.08 and tw.vy == 0.0
+    tw = servo_to_item(np.array([0.65, -0.2, 0.0]), 0.65, lim, 0.05)
+    assert tw.vy <= -0.06 and tw.wz < 0.0
+    tw = servo_to_item(np.array([3.0, 0.0, 0.0]), 0.65, lim, 0.05)
+    assert tw.vx == lim.vx
+
+
+def test_search_route_is_a_free_boustrophedon_from_the_start_corner() -> None:
+    obs = [Obstacle("picnic_table", 2.5, 1.8, 0.0), Obstacle("bench", 2.0, -1.5, 0.0)]
+    prints = footprints(obs, None)
+    grid = build_grid(prints, BOUNDS)
+    route = search_route(prints, BOUNDS, (0.0, 0.0), grid, spacing=1.6)
+    assert len(route) > 8 and all(grid.is_free(*p) for p in route)
+    ys = sorted({round(p[1], 6) for p in route})
+    assert np.allclose(np.diff(ys), 1.6)
+    first_row = [p for p in route if math.isclose(p[1], route[0][1])]
+    assert len(first_row) >= 2

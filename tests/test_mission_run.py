@@ -201,3 +201,50 @@ def test_unloading_chain_beside_the_station() -> None:
         "search",
     ]
     assert scorer.items[0].in_station, "the bottle did not land in the station"
+
+
+def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
+    import numpy as np
+
+    from binwalker.mission.scoring import ItemTruth, item_reports
+    from binwalker.mission.tracks import Track
+
+    class FakeScorer:
+        items = [
+            ItemTruth(
+                "a", "bottle_500ml", np.array([1.0, 0.0, 0.03]), t_in_cabinet=20.0, in_station=True
+            ),
+            ItemTruth(
+                "b", "can_330ml", np.array([3.0, 1.0, 0.03]), t_in_cabinet=50.0, in_cabinet_now=True
+            ),
+            ItemTruth("c", "bottle_500ml", np.array([4.0, -1.0, 0.03])),
+            ItemTruth("d", "cup", np.array([0.0, 3.0, 0.03])),
+        ]
+
+    def track(k, p, t_targeted, attempts, failure=None):
+        p = np.array(p, float)
+        return Track(
+            k,
+            "x",
+            p,
+            None,
+            1.0,
+            2.0,
+            p.copy(),
+            attempts=attempts,
+            failure=failure,
+            t_targeted=t_targeted,
+        )
+
+    tracks = [
+        track(0, [1.05, 0.02, 0.03], 12.0, 1),
+        track(1, [2.9, 1.1, 0.03], 41.0, 2),
+        track(2, [4.1, -1.0, 0.03], 60.0, 3, "missed grasp 3 times"),
+    ]
+    reps = item_reports(FakeScorer(), tracks, has_station=True)
+    assert [r.collected for r in reps] == [True, True, False, False]
+    assert [r.unloaded for r in reps] == [True, False, False, False]
+    assert reps[0].cycle_time_s == 8.0 and reps[1].cycle_time_s == 9.0
+    assert reps[1].failure == "still in the cabinet"
+    assert reps[2].failure == "missed grasp 3 times" and reps[2].attempts == 3
+    assert reps[3].failure == "never detected" and not reps[3].detected

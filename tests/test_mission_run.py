@@ -204,13 +204,15 @@ def test_unloading_chain_beside_the_station() -> None:
 
 
 def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
+    from typing import ClassVar
+
     import numpy as np
 
     from binwalker.mission.scoring import ItemTruth, item_reports
     from binwalker.mission.tracks import Track
 
     class FakeScorer:
-        items = [
+        items: ClassVar[list[ItemTruth]] = [
             ItemTruth(
                 "a", "bottle_500ml", np.array([1.0, 0.0, 0.03]), t_in_cabinet=20.0, in_station=True
             ),

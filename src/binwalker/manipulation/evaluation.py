@@ -22,6 +22,7 @@ from binwalker.manipulation.sim import (
 )
 from binwalker.robot import cabinet as cabinet_model
 from binwalker.robot import constants as C
+from binwalker.robot.stand import FOOT_RADIUS, nominal_feet_base
 from binwalker.world.litter import litter_ground_truth, litter_spec
 
 STANDING_BIAS = -0.0125  # StandingLegs stands at NOMINAL_BASE_HEIGHT - 0.0125 + offset [m]
@@ -129,12 +130,26 @@ def run_unload_trial(n_items: int = 1, seed: int = 0) -> tuple[bool, str]:
     return True, ""
 
 
+def clear_of_feet(kind: str, x: float, y: float, yaw: float, margin: float = 0.04) -> bool:
+    """True when an item lying at (x, y, yaw) [m, rad] (base frame of the standing robot) keeps
+    `margin` [m] from every foot and from the legs' vertical planes in front of the hips: items
+    touching a leg get pushed by it when the base lowers, and need the robot to step back."""
+    ls = litter_spec(kind)
+    half = 0.0 if not ls.has_axis else ls.length / 2
+    a = np.array([np.cos(yaw), np.sin(yaw)])
+    ends = np.array([x, y]) + np.outer(np.linspace(-1.0, 1.0, 9), a * half)
+    feet = nominal_feet_base()[:, :2]
+    dist = np.min(np.linalg.norm(ends[:, None, :] - feet[None, :, :], axis=2))
+    return bool(dist > FOOT_RADIUS + ls.diameter / 2 + margin)
+
+
 def reachable_poses(
     ik: ArmIK, n: int, rng: np.random.Generator, kind: str = "bottle_500ml"
 ) -> list[tuple[float, float, float]]:
     """n random ground poses (x, y, yaw) in x 0.3-0.9 m, |y| <= 0.4 m whose grasp chain
     (grasp with base height and pitch, pre-grasp, lift) the IK solves from the standing pose
-    and from one 1 cm lower and 0.01 rad pitched: the "random reachable poses" of the eval."""
+    and from one 1 cm lower and 0.01 rad pitched, clear of the feet (`clear_of_feet`): the
+    "random reachable poses" of the eval."""
     out = []
     h0 = C.NOMINAL_BASE_HEIGHT - 0.0125 - 0.008
     z = litter_spec(kind).rest_height
@@ -143,6 +158,8 @@ def reachable_poses(
         tries += 1
         x, y, yaw = rng.uniform(0.3, 0.9), rng.uniform(-0.4, 0.4), rng.uniform(-np.pi, np.pi)
         axis = np.array([np.cos(yaw), np.sin(yaw), 0.0]) if litter_spec(kind).has_axis else None
+        if not clear_of_feet(kind, x, y, yaw):
+            continue
         plan = plan_grasp(kind, np.array([x, y, z]), axis)
         starts = (IKState(h0, 0.0, C.ARM_REST_Q), IKState(h0 - 0.01, 0.01, C.ARM_REST_Q))
         if all(solve_grasp_chain(ik, plan, s).ok for s in starts):

@@ -36,7 +36,9 @@ from binwalker.manipulation.grasp import (
     top_down_seeds,
 )
 from binwalker.manipulation.ik import (
+    FAIL_COLLISION,
     FAIL_OUT_OF_REACH,
+    PENETRATION_TOL,
     ArmIK,
     IKResult,
     IKState,
@@ -296,9 +298,16 @@ class GraspExecutor:
         chain = solve_grasp_chain(self.ik, self.plan, state, allow_base=False)
         self._record(chain)
         g = chain.grasp
-        if not chain.ok and g.reason == FAIL_OUT_OF_REACH and g.pos_error <= self.near_tolerance:
-            # The legs stopped a few mm short of the IK's base pose at its limits: descend to
-            # the closest arm pose (the jaws' side margin absorbs it), lift as high as reachable.
+        near = (
+            not chain.ok
+            and g.reason in (FAIL_OUT_OF_REACH, FAIL_COLLISION)
+            and g.pos_error <= self.near_tolerance
+            and self.ik.penetration(g.q)[0] <= PENETRATION_TOL
+        )
+        if near:
+            # The legs stopped a few mm off the IK's base pose (at its limits), or the last mm
+            # would bring a jaw closer to the ground than allowed: descend to the closest
+            # collision-free arm pose (the jaws' margins absorb it), lift as high as reachable.
             lift = self.ik.solve(
                 self.plan.lift, IKState(obs.base_height, obs.base_pitch, g.q_arm), allow_base=False
             )

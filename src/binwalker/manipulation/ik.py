@@ -48,7 +48,7 @@ FAIL_BAD_INPUT = "bad_input"
 # Shoulder (joint2 axis) to tool site with the arm straight: 0.35 + 0.225 + 0.07 + 0.049 + 0.15 [m].
 MAX_REACH = 0.84
 # How far a measured base pose may lie outside the IK's ranges for an arm-only solve [m], [rad].
-MEASURED_MARGIN = (0.03, 0.05)
+MEASURED_MARGIN = (0.03, 0.08)
 PENETRATION_TOL = 0.001  # [m] a solution overlapping an obstacle by more is refused
 
 

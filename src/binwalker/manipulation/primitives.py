@@ -47,6 +47,7 @@ PRIMITIVES: tuple[str, ...] = (
 )
 
 LOAD_WRIST_TURN = np.pi / 2  # [rad] joint6 at the loading pose
+LOAD_SPEED = 0.35  # fraction of the joint speed limits while carrying an item (it slips faster)
 BOX_OPEN_HOLD = 2.0
 # With the door open the basket is rocked between the top two lift keyframes: items lying
 # across the slope (axis along y) do not slide at 26 deg with friction 0.7 unless shaken.
@@ -87,8 +88,8 @@ def primitive_keyframes(
         carry, load = kf.carry.copy(), kf.load.copy()
         carry[5] = load[5] = turn
         return (
-            Keyframe(carry, speed_scale=0.5),
-            Keyframe(load, speed_scale=0.5, hold=0.3),
+            Keyframe(carry, speed_scale=LOAD_SPEED),
+            Keyframe(load, speed_scale=LOAD_SPEED, hold=0.3),
         )
     if name == "box-reaching":
         return (

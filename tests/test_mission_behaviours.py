@@ -51,9 +51,9 @@ def test_servo_stops_in_the_workspace_and_never_creeps() -> None:
     lim = VelocityLimits()
     assert servo_to_item(np.array([0.66, 0.01, 0.0]), 0.65, lim, 0.05).vx == 0.0
     tw = servo_to_item(np.array([0.75, 0.0, 0.0]), 0.65, lim, 0.05)
-    assert tw.vx >= 0.08 and tw.vy == 0.0
+    assert tw.vx >= 0.1 and tw.vy == 0.0
     tw = servo_to_item(np.array([0.65, -0.2, 0.0]), 0.65, lim, 0.05)
-    assert tw.vy <= -0.06 and tw.wz < 0.0
+    assert tw.vy <= -0.1 and tw.wz < 0.0
     tw = servo_to_item(np.array([3.0, 0.0, 0.0]), 0.65, lim, 0.05)
     assert tw.vx == lim.vx
 

@@ -288,3 +288,18 @@ def test_every_shipped_map_is_searched_and_cleared_by_the_logic() -> None:
         assert mission.state == S.DONE, (sc.name, mission.abort_reason)
         statuses = [tr.status for tr in mission.tracks]
         assert statuses.count(TrackStatus.UNLOADED) == len(sc.scene.litter), sc.name
+
+
+def test_a_stuck_base_skips_search_waypoints_instead_of_freezing() -> None:
+    """Regression: a stalled walk in the search must skip the waypoint, not stop for good."""
+    from binwalker.mission.controller import MissionConfig
+
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    mission = MissionController(
+        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=MissionConfig(stall_s=1.0)
+    )
+    kin = KinematicWorld([], Pose2D())
+    kin.step = lambda vx, vy, wz, dt=0.02: setattr(kin, "t", kin.t + dt)  # never moves
+    _run(mission, kin, None, 400.0)
+    assert mission.state == S.DONE and all(mission._visited)
+    assert kin.t < 0.5 * 400.0

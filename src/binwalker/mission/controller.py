@@ -85,7 +85,7 @@ class MissionConfig:
     min_score: float = 0.5
     track_gate_m: float = 0.3
     station_offset: float = 0.50  # station centre to base centre, along base -y
-    station_tol: float = 0.08
+    station_tol: float = 0.12  # [m] the station box is 0.6 m wide: 12 cm still drops inside
     station_yaw_tol: float = 0.08
     inflation: float = 0.45  # robot radius + margin around obstacles on the map
     station_inflation: float = 0.15  # around the station (the robot must stand next to it)
@@ -311,7 +311,7 @@ class MissionController:
             if d < self._best_dist - 0.05:
                 self._best_dist, self._t_best = d, pr.t
             elif pr.t - self._t_best > self.cfg.stall_s:
-                self._blocked = f"no progress toward the goal for {self.cfg.stall_s:.0f} s"
+                self._block(f"no progress toward the goal for {self.cfg.stall_s:.0f} s")
 
     def _phase_index(self) -> int:
         if self.session is None or self.session.phase == "failed":
@@ -681,11 +681,13 @@ class MissionController:
     def _walk(self, pr: Proprio) -> Twist:
         if self.operator is not None:
             return self.operator.command(pr.t)
-        if not self.can_walk or self._blocked is not None:
+        if not self.can_walk:
             return Twist()
         pose = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
-        if self.state == S.SEARCH:
+        if self.state == S.SEARCH:  # a blocked search waypoint is skipped, not a dead end
             return self._walk_search(pr, pose)
+        if self._blocked is not None:
+            return Twist()
         if self.state in (S.APPROACH, S.REPOSITION):
             return self._walk_approach(pr, pose)
         return self._follow(pose, self.station_grid)
@@ -728,7 +730,7 @@ class MissionController:
             self._set_goal(goal)
         return self._follow(pose, self.grid)
 
-    def _follow(self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.05) -> Twist:
+    def _follow(self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.07) -> Twist:
         if self._path_goal is None:
             return Twist()
         gx, gy, gyaw = self._path_goal
@@ -739,7 +741,11 @@ class MissionController:
                 return Twist()
             self._path = path
         twist, _ = follow_path(
-            pose, self._path, gyaw, self.cfg.limits, goal_tol=min(final_tol, self.cfg.station_tol)
+            pose,
+            self._path,
+            gyaw,
+            self.cfg.limits,
+            goal_tol=min(final_tol, 0.6 * self.cfg.station_tol),
         )
         return twist
 

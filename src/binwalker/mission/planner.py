@@ -223,7 +223,7 @@ class Twist:
     wz: float = 0.0
 
 
-MIN_SPEED = Twist(0.06, 0.05, 0.1)
+MIN_SPEED = Twist(0.1, 0.1, 0.15)  # a learned policy stands still for smaller commands
 
 
 def at_least(v: float, v_min: float, v_max: float) -> float:

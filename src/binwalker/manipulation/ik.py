@@ -93,6 +93,8 @@ class IKConfig:
     max_iters: int = 40
     polish_scale: float = 0.01  # posture costs in the second phase
     polish_iters: int = 40
+    polish_max_error: float = 0.03  # [m] no polish phase beyond this error
+    patience: int = 8  # iterations without a 0.1 mm gain before a phase stops
     converge_pos: float = 5e-4  # [m] early exit
     converge_ori: float = np.deg2rad(0.3)  # [rad] early exit
     success_pos: float = 0.005  # [m]
@@ -321,7 +323,10 @@ class ArmIK:
         pe = oe = np.inf
         it = 0
         for scale in (1.0, cfg.polish_scale):
+            if scale != 1.0 and pe > cfg.polish_max_error:
+                break  # far off: the posture pull is not what holds the tool back
             self.posture_task.set_cost(self._posture_cost * scale)
+            best_pe, since = np.inf, 0
             for _ in range(cfg.max_iters if scale == 1.0 else cfg.polish_iters):
                 it += 1
                 try:
@@ -339,6 +344,12 @@ class ArmIK:
                     return conf.q.copy(), pe, oe, it, True
                 if np.max(np.abs(vel)) < 1e-4:
                     break  # stalled
+                if pe < best_pe - 1e-4:
+                    best_pe, since = pe, 0
+                else:
+                    since += 1
+                    if since >= cfg.patience:
+                        break  # no progress (blocked by a limit or an obstacle)
         return conf.q.copy(), pe, oe, it, True
 
     def _diagnose(self, q: np.ndarray, target: ToolTarget, pe: float, oe: float) -> tuple[str, str]:

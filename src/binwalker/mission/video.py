@@ -36,6 +36,8 @@ class VideoRecorder:
         self.w, self.h = size
         # one renderer, shadows off: ~5x cheaper than the default on software GL
         self.renderer = mujoco.Renderer(scene.model, self.h, self.w)
+        # onboard view when no fresh perception frame exists: half size, upscaled (4x cheaper)
+        self.small = mujoco.Renderer(scene.model, self.h // 2, self.w // 2)
         self.follow = mujoco.MjvCamera()
         self.follow.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.follow.distance, self.follow.azimuth, self.follow.elevation = 3.0, 135.0, -28.0
@@ -62,7 +64,11 @@ class VideoRecorder:
         ):
             onboard = cv2.resize(last.rgb, (self.w, self.h), interpolation=cv2.INTER_AREA)
         if onboard is None:
-            onboard = self._render(data, C.CAMERA_NAME)
+            self.small.update_scene(data, camera=C.CAMERA_NAME)
+            self.small.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+            onboard = cv2.resize(
+                self.small.render(), (self.w, self.h), interpolation=cv2.INTER_LINEAR
+            )
         onboard = np.ascontiguousarray(onboard)
         R_opt = data.cam_xmat[self.cam].reshape(3, 3) @ R_MJCAM_TO_OPTICAL
         pos = data.cam_xpos[self.cam]
@@ -105,3 +111,4 @@ class VideoRecorder:
     def close(self) -> None:
         self.writer.close()
         self.renderer.close()
+        self.small.close()

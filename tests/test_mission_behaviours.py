@@ -68,3 +68,22 @@ def test_search_route_is_a_free_boustrophedon_from_the_start_corner() -> None:
     assert np.allclose(np.diff(ys), 1.6)
     first_row = [p for p in route if math.isclose(p[1], route[0][1])]
     assert len(first_row) >= 2
+
+
+def test_coverage_marks_the_camera_footprint_and_finds_gaps() -> None:
+    from binwalker.mission.behaviours import Coverage
+
+    cov = Coverage((0.0, 6.0, -3.0, 3.0), footprints([Obstacle("bench", 3.0, 2.0, 0.0)], None))
+    assert cov.fraction_seen() == 0.0
+    cov.mark_view(0.0, 0.0, 0.0)  # looking along +x from the origin
+    seen_x = cov.px[cov.seen]
+    assert seen_x.min() >= 0.7 - 1e-9 and seen_x.max() <= 2.2 + 1e-9
+    assert np.all(np.abs(cov.py[cov.seen]) <= np.tan(0.42) * cov.px[cov.seen] + 1e-9)
+    assert not cov.candidate[np.isclose(cov.px, 3.0) & np.isclose(cov.py, 2.0)].any()
+    gaps = cov.gaps(min_cells=6)
+    assert gaps and all(not (g[2] & cov.seen).any() for g in gaps)
+    for y in np.arange(-3.0, 3.01, 0.5):
+        for x in np.arange(-2.0, 6.01, 0.5):
+            for yaw in np.linspace(-np.pi, np.pi, 12, endpoint=False):
+                cov.mark_view(x, y, yaw)
+    assert cov.fraction_seen() == 1.0 and cov.gaps() == []

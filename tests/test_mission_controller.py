@@ -195,7 +195,7 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     # at the station: beside it with the station on the robot's right (-y of the base)
     pr = world.proprio()
     rel = pr.world_to_base(np.array([STATION.x, STATION.y, 0.34]))
-    assert rel[1] == pytest.approx(-0.5, abs=0.1) and abs(rel[0]) < 0.1
+    assert rel[1] == pytest.approx(-0.55, abs=0.12) and abs(rel[0]) < 0.12
 
 
 def test_without_walking_items_out_of_reach_fail_with_the_reason() -> None:

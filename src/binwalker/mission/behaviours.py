@@ -37,11 +37,7 @@ def search_route(
 
     Walking along a row, the forward camera (ground from ~0.6 to ~2.5 m ahead, +-27 deg) covers
     a band about as wide as the row spacing."""
-    px = [start[0]] + [p.x for p in prints]
-    py = [start[1]] + [p.y for p in prints]
-    bx0, bx1, by0, by1 = bounds
-    xmin, xmax = max(bx0 + 0.6, min(px) - margin), min(bx1 - 0.6, max(px) + margin)
-    ymin, ymax = max(by0 + 0.6, min(py) - margin), min(by1 - 0.6, max(py) + margin)
+    xmin, xmax, ymin, ymax = search_area(prints, bounds, start, margin)
     xs = np.arange(xmin, xmax + 1e-9, step)
     ys = np.arange(ymin, ymax + 1e-9, spacing)
     if len(xs) == 0 or len(ys) == 0:
@@ -116,3 +112,82 @@ def servo_to_item(
     vy = at_least(0.8 * ey, 0.1, limits.vy) if abs(ey) >= 0.03 else 0.0
     wz = float(np.clip(1.2 * e_yaw, -limits.wz, limits.wz))
     return Twist(vx, vy, wz)
+
+
+def search_area(
+    prints: Sequence[Footprint],
+    bounds: tuple[float, float, float, float],
+    start: tuple[float, float],
+    margin: float = 0.8,
+) -> tuple[float, float, float, float]:
+    """The area to search (xmin, xmax, ymin, ymax) [m]: the bounding box of the map's objects
+    and the start grown by `margin`, inside `bounds` less 0.6 m."""
+    px = [start[0]] + [p.x for p in prints]
+    py = [start[1]] + [p.y for p in prints]
+    bx0, bx1, by0, by1 = bounds
+    return (
+        max(bx0 + 0.6, min(px) - margin),
+        min(bx1 - 0.6, max(px) + margin),
+        max(by0 + 0.6, min(py) - margin),
+        min(by1 - 0.6, max(py) + margin),
+    )
+
+
+class Coverage:
+    """Which ground cells of the search area the camera has looked at.
+
+    Cells of `res` [m] over `area`; `candidate` marks cells where litter could lie (outside
+    every footprint by `clearance` [m]); `mark_view` marks the cells inside the camera's ground
+    footprint seen from a base pose (ranges `r_min`..`r_max` [m] from the base, within
+    `half_fov` [rad] of the heading: the D435's usable ground at the nominal height)."""
+
+    def __init__(
+        self,
+        area: tuple[float, float, float, float],
+        prints: Sequence[Footprint],
+        res: float = 0.25,
+        clearance: float = 0.05,
+        r_min: float = 0.7,
+        r_max: float = 2.2,
+        half_fov: float = 0.42,
+    ) -> None:
+        xmin, xmax, ymin, ymax = area
+        self.res = res
+        self.xs = xmin + res * (np.arange(int(np.ceil((xmax - xmin) / res)) + 1))
+        self.ys = ymin + res * (np.arange(int(np.ceil((ymax - ymin) / res)) + 1))
+        self.px, self.py = np.meshgrid(self.xs, self.ys)
+        dist = np.full(self.px.shape, np.inf)
+        for fp in prints:
+            dist = np.minimum(dist, fp.signed_distance(self.px, self.py))
+        self.candidate = dist > clearance
+        self.seen = np.zeros(self.px.shape, bool)
+        self.r_min, self.r_max, self.half_fov = r_min, r_max, half_fov
+
+    def mark_view(self, x: float, y: float, yaw: float) -> None:
+        dx, dy = self.px - x, self.py - y
+        r = np.hypot(dx, dy)
+        bearing = np.arctan2(dy, dx) - yaw
+        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+        self.seen |= (r >= self.r_min) & (r <= self.r_max) & (np.abs(bearing) <= self.half_fov)
+
+    @property
+    def unseen(self) -> np.ndarray:
+        return self.candidate & ~self.seen
+
+    def fraction_seen(self) -> float:
+        n = int(self.candidate.sum())
+        return 1.0 if n == 0 else float((self.candidate & self.seen).sum()) / n
+
+    def gaps(self, min_cells: int = 6) -> list[tuple[float, float, np.ndarray]]:
+        """Unseen candidate regions of at least `min_cells` cells: (x, y) centroid [m] and the
+        region's boolean mask, largest first."""
+        from scipy import ndimage
+
+        labels, n = ndimage.label(self.unseen)
+        out = []
+        for k in range(1, n + 1):
+            m = labels == k
+            if int(m.sum()) >= min_cells:
+                out.append((float(self.px[m].mean()), float(self.py[m].mean()), m))
+        out.sort(key=lambda g: -int(g[2].sum()))
+        return out

@@ -19,7 +19,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from binwalker.locomotion.interface import BaseCommand
-from binwalker.mission.behaviours import approach_pose, search_route, servo_to_item, unloading_pose
+from binwalker.mission.behaviours import (
+    Coverage,
+    approach_pose,
+    search_area,
+    search_route,
+    servo_to_item,
+    unloading_pose,
+)
 from binwalker.mission.interfaces import (
     GRASP_PHASES,
     ArmGoal,
@@ -91,6 +98,8 @@ class MissionConfig:
     station_inflation: float = 0.15  # around the station (the robot must stand next to it)
     search_spacing: float = 1.6  # distance between the search route's rows
     search_margin: float = 0.8  # search area: bounding box of the map's objects grown by this
+    max_gap_visits: int = 8  # after the route: viewpoints to look at areas still unseen
+    gap_min_cells: int = 6  # unseen regions smaller than this (0.25 m cells) are ignored
     waypoint_tol: float = 0.6  # passing this close to a search waypoint visits it
     stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
     reserve_s: float = 40.0  # keep this much time for walking to the station and unloading
@@ -195,6 +204,13 @@ class MissionController:
         )
         self._station_pose: Pose2D | None = None
         self._visited = [False] * len(self.route)
+        start = (world.start.x, world.start.y)
+        self.coverage = Coverage(
+            search_area(world.footprints, world.bounds, start, self.cfg.search_margin),
+            world.footprints,
+        )
+        self._gap: tuple[float, float, float, np.ndarray] | None = None  # viewpoint + region
+        self._gap_visits = 0
         self._wp: int | None = None  # index of the waypoint being walked to
         if not can_walk:
             self.notes.append(self.walk_reason)
@@ -214,6 +230,7 @@ class MissionController:
         self, proprio: Proprio, frame: CameraFrame, detections: list[ItemEstimate]
     ) -> None:
         """Perception's output for a frame captured at `proprio.t` (base pose at capture)."""
+        self.coverage.mark_view(float(proprio.p_world[0]), float(proprio.p_world[1]), proprio.yaw)
         obs = []
         for d in detections:
             if d.score < self.cfg.min_score:
@@ -339,7 +356,11 @@ class MissionController:
             return self.operator.finished(pr.t)
         if not self.can_walk:  # it can only look from where it stands, each time it searches
             return self.state == S.SEARCH and pr.t - self.t_state >= self.cfg.look_s
-        return all(self._visited)
+        if not all(self._visited):
+            return False
+        return self._gap is None and (
+            self._gap_visits >= self.cfg.max_gap_visits or not self._next_gap_exists()
+        )
 
     def _time_to_unload(self, pr: Proprio) -> bool:
         if self.world.station is None or not self.carrying:
@@ -694,11 +715,12 @@ class MissionController:
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk the search route in order (rows swept back and forth, facing along them so
-        the camera covers the row's band); an unreachable waypoint is skipped."""
+        the camera covers the row's band; an unreachable waypoint is skipped), then visit
+        viewpoints facing the regions the camera has not seen yet."""
         for _ in range(len(self.route)):
             k = next((i for i, v in enumerate(self._visited) if not v), None)
             if k is None:
-                return Twist()
+                return self._walk_gaps(pose)
             wx, wy = self.route[k]
             if math.hypot(wx - pose.x, wy - pose.y) < self.cfg.waypoint_tol:
                 self._visited[k] = True
@@ -712,6 +734,34 @@ class MissionController:
                 return twist
             self._blocked = None  # waypoint unreachable or stalled: skip it
             self._visited[k] = True
+            self._set_goal(None)
+        return Twist()
+
+    def _next_gap_exists(self) -> bool:
+        return bool(self.coverage.gaps(self.cfg.gap_min_cells))
+
+    def _walk_gaps(self, pose: Pose2D) -> Twist:
+        for _ in range(self.cfg.max_gap_visits + 1):
+            if self._gap is None:
+                if self._gap_visits >= self.cfg.max_gap_visits:
+                    return Twist()
+                gaps = self.coverage.gaps(self.cfg.gap_min_cells)
+                if not gaps:
+                    return Twist()
+                gx, gy, region = min(gaps, key=lambda g: math.hypot(g[0] - pose.x, g[1] - pose.y))
+                view = approach_pose((gx, gy), (pose.x, pose.y), 1.3, self.grid)
+                self._gap_visits += 1
+                if view is None:
+                    self.coverage.seen |= region  # no free viewpoint: give the region up
+                    continue
+                self._gap = (*view, region)
+                self._set_goal(view)
+            twist = self._follow(pose, self.grid, final_tol=0.25, yaw_tol=0.2)
+            if self._blocked is None and not self._arrived:
+                return twist
+            self._blocked = None
+            self.coverage.seen |= self._gap[3]  # looked at it (or cannot get there)
+            self._gap = None
             self._set_goal(None)
         return Twist()
 
@@ -730,7 +780,11 @@ class MissionController:
             self._set_goal(goal)
         return self._follow(pose, self.grid)
 
-    def _follow(self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.07) -> Twist:
+    _arrived = False
+
+    def _follow(
+        self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.07, yaw_tol: float = 0.08
+    ) -> Twist:
         if self._path_goal is None:
             return Twist()
         gx, gy, gyaw = self._path_goal
@@ -740,12 +794,8 @@ class MissionController:
                 self._block("no path on the map")
                 return Twist()
             self._path = path
-        twist, _ = follow_path(
-            pose,
-            self._path,
-            gyaw,
-            self.cfg.limits,
-            goal_tol=min(final_tol, 0.6 * self.cfg.station_tol),
+        twist, self._arrived = follow_path(
+            pose, self._path, gyaw, self.cfg.limits, goal_tol=final_tol, yaw_tol=yaw_tol
         )
         return twist
 

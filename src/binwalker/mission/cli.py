@@ -183,7 +183,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
-def demo(out: str | Path = "runs", seed: int = 0, segmenter: str = "auto") -> int:
+def demo(
+    out: str | Path = "runs", seed: int = 0, segmenter: str = "auto", policy_dir: str | None = None
+) -> int:
     """The main job: the built-in picnic scenario (three bottles, unloading), headless, with
     progress; writes report.json, scenario.yaml and demo.mp4 into a new run folder."""
     from binwalker.mission import scenario as scn
@@ -203,6 +205,7 @@ def demo(out: str | Path = "runs", seed: int = 0, segmenter: str = "auto") -> in
         camera_period_s=0.1,  # 10 Hz: the low end of the camera rate, for wall time
         progress=True,
         segmenter=segmenter,
+        policy_dir=policy_dir,
     )
     report = run_scenario(sc, opts)
     (run_dir / "report.json").write_text(json.dumps(report, indent=2))

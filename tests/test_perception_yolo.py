@@ -132,3 +132,71 @@ def test_tiny_training_run_exports_a_working_onnx(tmp_path):
     assert isinstance(dets, list)
     for d in dets:
         assert d.mask.shape == (120, 160) and d.cls in seg.classes
+
+
+_ULTRALYTICS_PREDICT = """
+import json, os, sys
+import numpy as np
+os.environ["YOLO_OFFLINE"] = "1"
+from ultralytics import YOLO
+frames = np.load(sys.argv[1])
+model = YOLO(sys.argv[2], task="segment")
+out = []
+for rgb in frames:
+    r = model.predict(rgb[..., ::-1].copy(), imgsz=(256, 320), conf=0.35, iou=0.5,
+                      verbose=False, device="cpu")[0]
+    out.append({"boxes": r.boxes.xyxy.numpy().tolist(), "conf": r.boxes.conf.numpy().tolist(),
+                "cls": r.boxes.cls.numpy().astype(int).tolist()})
+print(json.dumps(out))
+"""
+
+
+@pytest.mark.skipif(
+    not (DETECTOR_DIR / "detector.yaml").exists(), reason="no trained detector committed yet"
+)
+def test_our_postprocessing_matches_ultralytics_on_the_same_onnx(tmp_path):
+    """Boxes, scores and classes of our numpy post-processing agree with ultralytics' own
+    predictor running the same ONNX file (in a subprocess: torch next to EGL crashes)."""
+    pytest.importorskip("ultralytics")
+    import json
+    import subprocess
+    import sys
+
+    from binwalker.perception.d435 import D435Config, SimulatedD435
+    from binwalker.perception.world import PerceptionWorld, WorldConfig
+    from binwalker.perception.yolo import YoloSegmenter
+
+    world = PerceptionWorld(seed=300_002, cfg=WorldConfig(n_textures=2))
+    cam = SimulatedD435(world.model, D435Config())
+    rng = np.random.default_rng(1)
+    frames = []
+    for _ in range(3):
+        world.randomise(rng, cam.K, 640, 480)
+        frames.append(cam.capture(world.data).rgb)
+    cam.close()
+    np.save(tmp_path / "frames.npy", np.stack(frames))
+    script = tmp_path / "predict.py"
+    script.write_text(_ULTRALYTICS_PREDICT)
+    onnx = DETECTOR_DIR / "litter_seg.onnx"
+    proc = subprocess.run(
+        [sys.executable, str(script), str(tmp_path / "frames.npy"), str(onnx)],
+        capture_output=True,
+        text=True,
+        timeout=240,
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    theirs = json.loads(proc.stdout.strip().splitlines()[-1])
+    seg = YoloSegmenter(DETECTOR_DIR, conf=0.35, iou=0.5)
+    n_matched = 0
+    for rgb, ref in zip(frames, theirs, strict=True):
+        ours = seg.segment(rgb)
+        assert len(ours) == len(ref["boxes"])
+        for d in ours:
+            dist = [np.abs(np.array(b) - d.box).max() for b in ref["boxes"]]
+            j = int(np.argmin(dist))
+            assert dist[j] < 2.0  # px
+            assert abs(ref["conf"][j] - d.score) < 1e-3
+            assert seg.classes[ref["cls"][j]] == d.cls
+            n_matched += 1
+    assert n_matched >= 2

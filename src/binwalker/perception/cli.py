@@ -145,6 +145,7 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--segmenter", choices=("yolo", "gt"), default="yolo")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--clear-holes", action="store_true", help="holes + bias on clear bottles")
+    p.add_argument("--conf", type=float, default=None, help="score threshold (yolo)")
     p.add_argument("--detector", default=None, help="detector folder (default: packaged)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_eval)

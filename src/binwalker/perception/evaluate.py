@@ -43,6 +43,7 @@ class EvalConfig:
     min_visible_px: int = 100
     match_radius: float = 0.10  # [m]
     clear_holes: bool = False
+    conf: float | None = None  # detector + perception score threshold (None: detector.yaml)
     width: int = 640
     height: int = 480
 
@@ -100,7 +101,7 @@ def evaluate_perception(cfg: EvalConfig = EvalConfig(), detector_dir=None) -> di
     if cfg.segmenter == "yolo":
         from binwalker.perception.yolo import DEFAULT_DETECTOR_DIR, YoloSegmenter
 
-        yolo = YoloSegmenter(detector_dir or DEFAULT_DETECTOR_DIR, threads=1)
+        yolo = YoloSegmenter(detector_dir or DEFAULT_DETECTOR_DIR, conf=cfg.conf, threads=1)
     elif cfg.segmenter != "gt":
         raise ValueError(f"segmenter {cfg.segmenter!r} unknown; expected 'yolo' or 'gt'")
     wcfg = replace(WorldConfig(), range_min=0.4, range_max=1.5, max_items=cfg.max_items)
@@ -128,7 +129,10 @@ def evaluate_perception(cfg: EvalConfig = EvalConfig(), detector_dir=None) -> di
             ]
             cam.mark_clear_geoms(np.array(clear, int))
             seg_ = make_segmenter(cfg.segmenter, world, cam, yolo)
-            perception = Perception(seg_, PerceptionConfig())
+            pcfg = PerceptionConfig()
+            if yolo is not None:
+                pcfg = replace(pcfg, min_score=yolo.conf)
+            perception = Perception(seg_, pcfg)
         assert world is not None and cam is not None and perception is not None
         items = _place_in_view(world, rng, cam, cfg)
         seg = cam.segmentation(world.data)
@@ -178,6 +182,8 @@ def evaluate_perception(cfg: EvalConfig = EvalConfig(), detector_dir=None) -> di
     if cam is not None:
         cam.close()
     result = {"segmenter": cfg.segmenter, "frames": cfg.n, "seed": cfg.seed}
+    if yolo is not None:
+        result["score_threshold"] = yolo.conf
     result.update(_summarise(records, n_est, n_est_ok))
     result["truncated_items_excluded"] = truncated
     result["precision_by_class"] = {

@@ -101,7 +101,11 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def benchmark(
-    suite_names: list[str], limit: int | None = None, progress: bool = True, segmenter: str = "auto"
+    suite_names: list[str],
+    limit: int | None = None,
+    progress: bool = True,
+    segmenter: str = "auto",
+    policy_dir: str | None = None,
 ) -> dict[str, Any]:
     """Run the shipped suites; per suite: items_success_rate (collected and unloaded),
     cycle_time_s_mean, scenarios, plus totals and one row per scenario."""
@@ -114,7 +118,7 @@ def benchmark(
         rows, success, total, cycles, falls, wall, sim = [], 0, 0, [], 0, 0.0, 0.0
         notes: set[str] = set()
         for sc in scenarios:
-            rep = run_scenario(sc, RunOptions(segmenter=segmenter))
+            rep = run_scenario(sc, RunOptions(segmenter=segmenter, policy_dir=policy_dir))
             success += rep["success"]
             total += rep["total"]
             cycles += [i["cycle_time_s"] for i in rep["items"] if i["cycle_time_s"] is not None]
@@ -169,7 +173,9 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     if args.limit is not None and args.limit <= 0:
         print("error: --limit must be a positive number of scenarios", file=sys.stderr)
         return 2
-    result = benchmark(names, args.limit, progress=True, segmenter=args.segmenter)
+    result = benchmark(
+        names, args.limit, progress=True, segmenter=args.segmenter, policy_dir=args.policy
+    )
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -252,6 +258,11 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--suite", default=None, help=f"one of {list(SUITES)} (default: all)")
     p.add_argument("--limit", type=int, default=None, help="only the first N scenarios")
     p.add_argument("--segmenter", default="auto", help="perception segmenter: auto|yolo|gt")
+    p.add_argument(
+        "--policy",
+        default=None,
+        help="locomotion policy folder (policy.onnx + config.yaml; default: shipped)",
+    )
     p.set_defaults(func=cmd_benchmark)
 
     p = top.add_parser("states", help="print the mission state machine (table or Graphviz)")

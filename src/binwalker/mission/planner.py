@@ -244,7 +244,7 @@ def follow_path(
     """Pure-pursuit command toward `path` (world points) from `pose`; returns (twist, arrived).
 
     Far from the end the base turns toward a look-ahead point and walks forward (slowing when
-    the heading error is large, turning in place above 0.6 rad). Within 0.4 m of the end it moves
+    the heading error is large, turning in place above 1.2 rad). Within 0.4 m of the end it moves
     omnidirectionally onto the end point, then turns to `goal_yaw` (if given). Nonzero
     commands near the end are at least `min_speed` (a learned policy may not track tinier ones).
     """
@@ -268,9 +268,10 @@ def follow_path(
     heading = math.atan2(target[1] - pose.y, target[0] - pose.x)
     e = wrap(heading - pose.yaw)
     wz = float(np.clip(2.0 * e, -limits.wz, limits.wz))
-    if abs(e) > 0.6:
+    if abs(e) > 1.2:
         return Twist(0.0, 0.0, wz), False
-    vx = limits.vx * math.cos(e) ** 2 * min(1.0, dist_end / 0.6)
+    # walk an arc while turning (a legged policy turns faster walking than in place)
+    vx = limits.vx * max(0.35, math.cos(e)) * min(1.0, dist_end / 0.6)
     return Twist(float(vx), 0.0, wz), False
 
 

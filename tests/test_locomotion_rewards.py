@@ -48,6 +48,8 @@ def test_linear_velocity_tracking() -> None:
     assert r.shape == (2,)
     assert r[0] == pytest.approx(1.0)
     assert r[1] == pytest.approx(np.exp(-(0.25 + 0.09) / 0.25))
+    p = rewards.base_linear_velocity_precise(s)
+    assert p[0] == pytest.approx(1.0) and p[1] == pytest.approx(np.exp(-0.34 / 0.01))
 
 
 def test_angular_velocity_terms() -> None:
@@ -60,6 +62,8 @@ def test_angular_velocity_terms() -> None:
     assert r[1] == pytest.approx(-0.16)
     y = rewards.yaw_rate_tracking(s)
     assert y[0] == pytest.approx(1.0) and y[1] == pytest.approx(np.exp(-0.16 / 0.25))
+    yp = rewards.yaw_rate_precise(s)
+    assert yp[0] == pytest.approx(1.0) and yp[1] == pytest.approx(np.exp(-0.16 / 0.02))
 
 
 def test_orientation_height_and_pitch_follow_commands_and_terrain() -> None:
@@ -122,7 +126,7 @@ def test_compute_rewards_weights_dt_and_unknown_terms() -> None:
     total, parts = rewards.compute_rewards(s, default_reward_weights(), dt=0.02)
     assert total.shape == (3,) and np.isfinite(total).all()
     assert set(parts) == {k for k, w in default_reward_weights().items() if w}
-    assert parts["base_height"][0] == pytest.approx(0.02 * 1.0)
+    assert parts["base_height"][0] == pytest.approx(0.02 * default_reward_weights()["base_height"])
     with pytest.raises(KeyError, match="unknown reward terms"):
         rewards.compute_rewards(s, {"not_a_term": 1.0}, dt=0.02)
 

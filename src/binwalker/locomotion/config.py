@@ -14,16 +14,23 @@ from binwalker.locomotion.gait import GaitConfig
 
 
 def default_reward_weights() -> dict[str, float]:
-    """Table I of the paper with the authors' weights, plus sharper height/pitch terms."""
+    """Table I of the paper with the authors' weights, plus sharper tracking terms.
+
+    Training history: the first 550 iterations ran with base_height 1, base_height_precise 1,
+    base_pitch_precise 1 and no *_precise velocity terms; the policy crouched and walked lazily,
+    so the weights were raised to the values here (see the shipped training report).
+    """
     return {
         "base_linear_velocity": 2.0,
+        "base_linear_velocity_precise": 2.0,
         "yaw_rate_tracking": 1.0,
+        "yaw_rate_precise": 1.0,
         "base_angular_velocity": 0.25,
         "vertical_velocity": 2.0,
         "base_orientation": 5.0,
-        "base_height": 1.0,
-        "base_height_precise": 1.0,
-        "base_pitch_precise": 1.0,
+        "base_height": 2.0,
+        "base_height_precise": 4.0,
+        "base_pitch_precise": 2.0,
         "joint_torques": 2.5e-6,
         "joint_acceleration": 2.5e-7,
         "joint_energy": 1e-4,

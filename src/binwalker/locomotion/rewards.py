@@ -66,6 +66,17 @@ def base_angular_velocity(s: RewardState) -> np.ndarray:
     return -np.sum((w_des - s.ang_vel_b) ** 2, axis=1)
 
 
+def base_linear_velocity_precise(s: RewardState) -> np.ndarray:
+    """exp(-|v_des - v|^2 / 0.01): sharper planar velocity tracking (0.1 m/s scale)."""
+    err = np.sum((s.cmd[:, :2] - s.lin_vel_b[:, :2]) ** 2, axis=1)
+    return np.exp(-err / 0.01)
+
+
+def yaw_rate_precise(s: RewardState) -> np.ndarray:
+    """exp(-(wz_des - wz)^2 / 0.02): sharper yaw-rate tracking."""
+    return np.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.02)
+
+
 def yaw_rate_tracking(s: RewardState) -> np.ndarray:
     """exp(-(wz_des - wz)^2 / 0.25): the authors' positive yaw-tracking term."""
     return np.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.25)
@@ -146,6 +157,8 @@ REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
     f.__name__: f
     for f in (
         base_linear_velocity,
+        base_linear_velocity_precise,
+        yaw_rate_precise,
         base_angular_velocity,
         yaw_rate_tracking,
         vertical_velocity,

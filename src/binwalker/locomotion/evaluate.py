@@ -111,6 +111,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     errs: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "wz", "height", "pitch")}
     errs_all: dict[str, list[float]] = {k: [] for k in errs}
     falls = 0
+    fall_events: list[dict[str, Any]] = []
     nominal = policy.cfg.nominal_height
     for _ep in range(cfg.episodes):
         scene.reset(data)
@@ -148,6 +149,19 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
             height = qp[2] - scene.ground_height(qp[0], qp[1])
             if abs(roll[0]) > 1.0 or height < 0.14 or not np.isfinite(qp).all():
                 fell = True
+                fall_events.append(
+                    {
+                        "episode": _ep,
+                        "t_s": round(t, 2),
+                        "roll": round(float(roll[0]), 3),
+                        "pitch": round(float(pitch[0]), 3),
+                        "height_m": round(float(height), 3),
+                        "command": [
+                            round(v, 3) for v in (cmd.vx, cmd.vy, cmd.wz, cmd.height, cmd.pitch)
+                        ],
+                        "arm_q": [round(float(v), 2) for v in q_arm],
+                    }
+                )
                 break
             v_b = R[0].T @ data.qvel[idx.base_qvel[:3]]
             w_b = data.qvel[idx.base_qvel[3:]]
@@ -172,6 +186,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     return {
         "episodes": cfg.episodes,
         "falls": falls,
+        "fall_events": fall_events,
         "falls_per_episode": falls / cfg.episodes,
         "rmse": rmse(errs),
         "rmse_all": rmse(errs_all),

@@ -207,7 +207,7 @@ def demo(
     print(f"demo: scenario {sc.name}, run folder {run_dir}", file=sys.stderr, flush=True)
     opts = RunOptions(
         video=run_dir / "demo.mp4",
-        video_fps=5.0,
+        video_fps=4.0,
         camera_period_s=0.1,  # 10 Hz: the low end of the camera rate, for wall time
         progress=True,
         segmenter=segmenter,

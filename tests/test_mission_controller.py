@@ -303,3 +303,30 @@ def test_a_stuck_base_skips_search_waypoints_instead_of_freezing() -> None:
     _run(mission, kin, None, 400.0)
     assert mission.state == S.DONE and all(mission._visited)
     assert kin.t < 0.5 * 400.0
+
+
+def test_a_fall_aborts_or_waits_for_the_controller_to_stand_up() -> None:
+    manip = FakeManipulator()
+    for can_stand in (False, True):
+        mission = _mission(manip, can_stand_up=can_stand)
+        kin = KinematicWorld([], Pose2D())
+        pr = kin.proprio()
+        mission.tick(pr)
+        fallen = Proprio(
+            pr.t + 0.02, np.array([0.0, 0.0, 0.1]), 0.0, 0.0, 1.4, pr.q_arm, 0.0, pr.R_world_base
+        )
+        mission.tick(fallen)
+        assert mission.fall_count == 1
+        if not can_stand:
+            assert mission.state == S.ABORTED and "no stand-up" in mission.abort_reason
+            continue
+        assert mission.state == S.STAND_UP
+        t = fallen.t
+        for _ in range(80):  # upright again for more than 1 s
+            t += 0.02
+            mission.tick(
+                Proprio(
+                    t, np.array([0.0, 0.0, 0.34]), 0.0, 0.0, 0.0, pr.q_arm, 0.0, pr.R_world_base
+                )
+            )
+        assert mission.state == S.SEARCH

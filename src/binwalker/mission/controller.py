@@ -183,6 +183,7 @@ class MissionController:
         self._speed = 0.0
         self._t_slow = 0.0
         self._fallen = False
+        self._t_upright = 0.0  # last time the base counted as fallen
         self.fall_count = 0
         self._dropped = False
         prints = list(world.footprints)
@@ -295,7 +296,7 @@ class MissionController:
             has_station=self.world.station is not None,
             fallen=self._fallen,
             can_stand_up=self.can_stand_up,
-            stood_up=False,
+            stood_up=st == S.STAND_UP and not self._fallen and pr.t - self._t_upright > 1.0,
             time_up=time_up,
             walk_blocked=self._blocked is not None,
             motion_failed=self._motion_error is not None,
@@ -313,6 +314,8 @@ class MissionController:
         fallen = pr.tilt > self.cfg.fall_tilt or height < self.cfg.fall_height
         if fallen and not self._fallen:
             self.fall_count += 1
+        if fallen:
+            self._t_upright = pr.t
         self._fallen = fallen
         if (
             self.operator is not None
@@ -673,8 +676,13 @@ class MissionController:
         self.unload_count += 1
         self._start_primitive("rest-pose", self.gripper, pr)
 
-    def _enter_stand_up(self, pr: Proprio) -> None:  # only reachable with can_stand_up
-        pass
+    def _enter_stand_up(self, pr: Proprio) -> None:
+        """Only with a leg controller that can recover (`can_stand_up`): stop, arm to rest,
+        and wait until the base has been upright for 1 s; the search then starts again."""
+        self._release_target("robot fell")
+        self.session = None
+        if self.manip is not None:
+            self._start_primitive("rest-pose", self.gripper, pr)
 
     # --- actuation -------------------------------------------------------------------------
     def _act(self, pr: Proprio) -> Actuation:

@@ -68,6 +68,7 @@ SETTLE_TIME = 0.4  # [s] minimum wait for the base after the reach
 SETTLE_TOL = 0.004  # [m] base height within this of its value 0.1 s earlier
 
 
+START_OFFSETS = ((0.0, 0.0), (-0.01, 0.01), (0.01, -0.01))  # base start offsets [m], [rad]
 PRE_HEIGHTS = (0.12, 0.08, 0.05)  # [m] pre-grasp above the grasp, tried in order
 LIFT_HEIGHTS = (0.15, 0.10, 0.06)  # [m] lift above the grasp, tried in order
 
@@ -269,9 +270,14 @@ class GraspExecutor:
         except ValueError as exc:
             self._fail(f"grasp planning failed: {exc}")
             return
-        state = IKState(obs.base_height, obs.base_pitch, obs.q_arm)
-        chain = solve_grasp_chain(self.ik, self.plan, state, allow_base=True)
-        self._record(chain)
+        # Multi-start: the measured base pose, then two nearby base poses (the base-free solve
+        # is sensitive to its start near the shoulder-vs-cabinet and joint limits).
+        for dh, dp in START_OFFSETS:
+            state = IKState(obs.base_height + dh, obs.base_pitch + dp, obs.q_arm)
+            chain = solve_grasp_chain(self.ik, self.plan, state, allow_base=True)
+            self._record(chain)
+            if chain.ok:
+                break
         self.ik_grasp = chain.grasp
         if not chain.ok:
             self._fail(chain.message)

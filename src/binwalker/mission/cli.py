@@ -116,10 +116,12 @@ def benchmark(
     for name in suite_names:
         scenarios = scn.suite(name)[: limit or None]
         rows, success, total, cycles, falls, wall, sim = [], 0, 0, [], 0, 0.0, 0.0
+        collected = 0
         notes: set[str] = set()
         for sc in scenarios:
             rep = run_scenario(sc, RunOptions(segmenter=segmenter, policy_dir=policy_dir))
             success += rep["success"]
+            collected += rep["collected"]
             total += rep["total"]
             cycles += [i["cycle_time_s"] for i in rep["items"] if i["cycle_time_s"] is not None]
             falls += rep["falls"]
@@ -154,6 +156,7 @@ def benchmark(
             "scenarios": len(scenarios),
             "items": total,
             "items_success_rate": success / total if total else None,
+            "items_collected_rate": collected / total if total else None,
             "cycle_time_s_mean": sum(cycles) / len(cycles) if cycles else None,
             "falls": falls,
             "sim_time_s": round(sim, 1),

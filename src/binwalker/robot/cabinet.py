@@ -27,8 +27,12 @@ DOOR_HEIGHT = 0.30  # [m]
 # Mass budget [kg]: body 1.75 + basket 0.45 + door 0.30 + handle 0.10 = 2.6
 MASS_BODY, MASS_BASKET, MASS_DOOR, MASS_HANDLE = 1.75, 0.45, 0.30, 0.10
 CABINET_RGBA = [0.10, 0.45, 0.25, 1.0]
-# Where the cabinet sits on the trunk: its bottom on the trunk top, its front just behind link00.
-CABINET_POS_BASE = np.array([-0.012, 0.0, 0.056])  # bottom centre in the base frame [m]
+# Where the cabinet sits on the trunk: its bottom on the trunk top, right behind the arm. Its
+# front wall is 9.5 cm behind joint1's axis: closer, the Z1 shoulder housing (link02) hits it
+# beyond |joint1| ~ 0.5 rad and the arm cannot turn back to the handle (found by the
+# manipulation work); here joint1 turns up to ~2.45 rad at rest. The back overhangs the trunk
+# box by 5.5 cm.
+CABINET_POS_BASE = np.array([-0.055, 0.0, 0.056])  # bottom centre in the base frame [m]
 
 
 def _box(

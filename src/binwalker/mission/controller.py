@@ -102,8 +102,9 @@ class MissionConfig:
     gap_min_cells: int = 6  # unseen regions smaller than this (0.25 m cells) are ignored
     waypoint_tol: float = 0.6  # passing this close to a search waypoint visits it
     stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
-    reserve_s: float = 40.0  # keep this much time for walking to the station and unloading
-    station_speed: float = 0.3  # [m/s] used to estimate the walk time to the station
+    reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
+    station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
+    station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
     look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
     state_timeout_s: float = 25.0  # an arm state lasting this long is stuck
     fall_tilt: float = 0.9  # base tilt from vertical that counts as fallen
@@ -413,12 +414,14 @@ class MissionController:
         if pose is None:
             return False
         d = math.hypot(pose.x - pr.p_world[0], pose.y - pr.p_world[1])
+        e_yaw = abs(wrap(pose.yaw - pr.yaw))
         settled = pr.t - self._t_slow >= self.cfg.settle_s
-        return (
-            d <= self.cfg.station_tol
-            and abs(wrap(pose.yaw - pr.yaw)) <= self.cfg.station_yaw_tol
-            and settled
-        )
+        if d <= self.cfg.station_tol and e_yaw <= self.cfg.station_yaw_tol and settled:
+            return True
+        # close but the fine positioning makes no progress (a policy that does not track tiny
+        # corrections): good enough within 0.2 m and 0.15 rad, the box is 0.6 x 0.7 m
+        stuck = pr.t - self._t_best > self.cfg.station_patience_s
+        return d <= 0.2 and e_yaw <= 0.15 and stuck
 
     # --- state entry -----------------------------------------------------------------------
     def _record(self, pr: Proprio, new: State, guard: str, note: str) -> None:

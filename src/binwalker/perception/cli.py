@@ -70,7 +70,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print("error: --n must be >= 1", file=sys.stderr)
         return 2
     cfg = EvalConfig(
-        n=args.n, seed=args.seed, segmenter=args.segmenter, clear_holes=args.clear_holes
+        n=args.n,
+        seed=args.seed,
+        segmenter=args.segmenter,
+        clear_holes=args.clear_holes,
+        conf=args.conf,
     )
     try:
         result = evaluate_perception(cfg, args.detector)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import re
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -24,6 +25,10 @@ from binwalker.locomotion.config import (
     make_rough_cfg,
     to_dict,
 )
+
+
+def _raise_interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def latest_checkpoint(run_dir: Path) -> Path | None:
@@ -92,8 +97,17 @@ def train(
     report_path = run_dir / "train_report.json"
     previous = json.loads(report_path.read_text()) if (resume and report_path.is_file()) else {}
     t0 = time.time()
-    runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=not resume)
+    interrupted = False
+    previous_handler = signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=not resume)
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep the work done so far
+        interrupted = True
+        runner.save(str(run_dir / f"model_{runner.current_learning_iteration}.pt"))
+    finally:
+        signal.signal(signal.SIGTERM, previous_handler)
     wall = time.time() - t0
+    iterations = runner.current_learning_iteration + 1 - start_it
     steps = iterations * ppo_cfg["num_steps_per_env"] * env_cfg.num_envs
     report = {
         "iterations_total": runner.current_learning_iteration + 1,
@@ -105,6 +119,7 @@ def train(
         "physics_dt_s": env_cfg.physics_dt,
         "decimation": env_cfg.decimation,
         "machine": "2 CPU cores, no GPU",
+        "interrupted": interrupted,
         "runs": [
             *previous.get("runs", []),
             {

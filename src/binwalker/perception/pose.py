@@ -406,31 +406,39 @@ def estimate_item(
         zs = [sample_depth(depth, m, u, v, cfg.depth_window) for u, v in uv]
         ok = [i for i, z in enumerate(zs) if z is not None]
         n_samples = len(ok)
+        pts3 = None
         if n_samples >= cfg.min_depth_samples:
             pts = back_project(uv[ok], np.array([zs[i] for i in ok]), K)
             try:
                 axis, c = fit_axis(pts)
             except ValueError:
                 axis = None
-            if axis is not None and (cfg.extent_centre or cfg.axis_method != "axis_line"):
+        if axis is None and cfg.axis_method != "axis_line":
+            # Holes along the 2D axis (e.g. a clear bottle): start from the 3D cloud instead.
+            pts3 = mask_points(depth, m, K)
+            if pts3.shape[0] >= 30:
+                axis, c = cloud_axis(pts3), pts3.mean(axis=0)
+                n_samples = pts3.shape[0]
+        if axis is not None and (cfg.extent_centre or cfg.axis_method != "axis_line"):
+            if pts3 is None:
                 pts3 = mask_points(depth, m, K)
-                if cfg.axis_method != "axis_line" and pts3.shape[0] >= 10:
-                    axis = body_axis(pts3, axis)
-                if (
-                    cfg.axis_method == "cylinder"
-                    and det.cls in CYLINDER_CLASSES
-                    and pts3.shape[0] >= 30
-                ):
-                    body = pts3[wide_part(pts3, axis)]
-                    body = body[:: max(1, body.shape[0] // cfg.fit_points)]
-                    c0 = centre_correction(body.mean(axis=0), radius, axis)
-                    a_fit, c_fit, r_fit, _ = fit_cylinder(body, axis, c0, radius)
-                    lo, hi = cfg.radius_limits
-                    if lo <= r_fit <= hi and float(abs(a_fit @ axis)) > np.cos(np.deg2rad(25)):
-                        axis = a_fit if float(a_fit @ axis) >= 0 else -a_fit
-                        c, radius, on_axis = c_fit, r_fit, True
-                if cfg.extent_centre:
-                    c, _ = axial_extent_centre(pts3, axis, c, radius)
+            if cfg.axis_method != "axis_line" and pts3.shape[0] >= 10:
+                axis = body_axis(pts3, axis)
+            if (
+                cfg.axis_method == "cylinder"
+                and det.cls in CYLINDER_CLASSES
+                and pts3.shape[0] >= 30
+            ):
+                body = pts3[wide_part(pts3, axis)]
+                body = body[:: max(1, body.shape[0] // cfg.fit_points)]
+                c0 = centre_correction(body.mean(axis=0), radius, axis)
+                a_fit, c_fit, r_fit, _ = fit_cylinder(body, axis, c0, radius)
+                lo, hi = cfg.radius_limits
+                if lo <= r_fit <= hi and float(abs(a_fit @ axis)) > np.cos(np.deg2rad(25)):
+                    axis = a_fit if float(a_fit @ axis) >= 0 else -a_fit
+                    c, radius, on_axis = c_fit, r_fit, True
+            if cfg.extent_centre:
+                c, _ = axial_extent_centre(pts3, axis, c, radius)
     if axis is None:
         if wants_axis and n_samples < cfg.min_depth_samples and det.cls != "can":
             return Rejection(

@@ -206,6 +206,7 @@ class YoloSegmenter:
                     (b[3] - lb.pad_v) / lb.scale,
                 ]
             )
+            fb = np.clip(fb, 0.0, [lb.frame_hw[1], lb.frame_hw[0]] * 2)
             dets.append(Detection(self.classes[int(c)], float(s), m, fb))
         t3 = time.perf_counter()
         self.last_timing = {

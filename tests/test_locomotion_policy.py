@@ -1,0 +1,43 @@
+"""The shipped policy loads, stands at the commanded height and walks in the 500 Hz simulation."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from binwalker.locomotion.interface import BaseCommand
+from binwalker.locomotion.policy import LocomotionPolicy, shipped_policy_available
+from binwalker.robot.assembly import RobotConfig
+from binwalker.world.scene import SceneConfig, build_scene
+
+pytestmark = pytest.mark.skipif(not shipped_policy_available(), reason="no shipped policy")
+
+
+def _run(cmd: BaseCommand, seconds: float) -> tuple[mujoco.MjData, list[float]]:
+    scene = build_scene(SceneConfig(station=None, robot_cfg=RobotConfig(visual_meshes=False)))
+    data = mujoco.MjData(scene.model)
+    scene.reset(data)
+    policy = LocomotionPolicy(scene.model, scene.index)
+    policy.reset(data)
+    policy.set_command(cmd)
+    decim = round(policy.control_dt / scene.model.opt.timestep)
+    heights = []
+    for _ in range(round(seconds / policy.control_dt)):
+        policy.update(data)
+        for _ in range(decim):
+            mujoco.mj_step(scene.model, data)
+        heights.append(float(data.qpos[2]))
+    return data, heights
+
+
+def test_policy_stands_at_commanded_height() -> None:
+    for offset in (-0.08, 0.0):
+        _, h = _run(BaseCommand(height=offset), 3.0)
+        assert np.mean(h[-50:]) == pytest.approx(0.35 + offset, abs=0.03), offset
+
+
+def test_policy_walks_forward() -> None:
+    data, h = _run(BaseCommand(vx=0.4), 4.0)
+    assert data.qpos[0] > 0.8, f"walked only {data.qpos[0]:.2f} m in 4 s at 0.4 m/s"
+    assert min(h) > 0.2 and abs(data.qpos[1]) < 0.4

@@ -51,7 +51,7 @@ def _log(msg: str) -> None:
 
 
 def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str, Any]:
-    """Run `scenario`; returns the report (see the Mission section of `docs/benchmarks.md` for the fields)."""
+    """Run `scenario`; returns the report (fields: Mission section of `docs/benchmarks.md`)."""
     opts = opts or RunOptions()
     wall0 = time.perf_counter()
     scene = build_scene(scenario.scene)

@@ -82,6 +82,7 @@ def _eval(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         episode_s=args.episode_s,
         push=args.push,
+        pyramidal=args.pyramidal,
         fixed_vx=args.fixed_vx,
         seed=args.seed,
     )
@@ -131,6 +132,11 @@ def _register_more(groups: dict[str, Any]) -> None:
         help="walk at this speed with random heading (default 0.4 on rough)",
     )
     p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
+    p.add_argument(
+        "--pyramidal",
+        action="store_true",
+        help="diagnostic: deployment model with the training contact model",
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval)

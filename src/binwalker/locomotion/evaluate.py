@@ -37,6 +37,7 @@ class EvalConfig:
     push: float = 0.0  # [m/s] magnitude of horizontal velocity kicks, every 10 s from t = 5 s
     settle_s: float = 1.0
     fixed_vx: float | None = None  # rough-ground protocol: walk at this speed, random heading
+    pyramidal: bool = False  # diagnostic: the training contact model (pyramidal cones, impratio 1)
     seed: int = 0
 
 
@@ -104,6 +105,9 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     rng = np.random.default_rng(cfg.seed)
     scene = _add_cabinet_load(_loaded_scene(cfg))
     model, idx = scene.model, scene.index
+    if cfg.pyramidal:
+        model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
+        model.opt.impratio = 1.0
     data = mujoco.MjData(model)
     policy = LocomotionPolicy(model, idx, policy_dir)
     decim = int(round(policy.control_dt / model.opt.timestep))
@@ -197,6 +201,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "policy_hz": round(1.0 / policy.control_dt),
         "settle_s": cfg.settle_s,
         "fixed_vx": cfg.fixed_vx,
+        "contact_model": "pyramidal, impratio 1" if cfg.pyramidal else "elliptic, impratio 10",
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }

@@ -11,7 +11,6 @@ Shapes: actions (N, 12); observations {"policy": (N, 5 * 58 + 6), "critic": (N, 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import mujoco
 import mujoco.rollout
@@ -21,7 +20,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from binwalker.locomotion import gait
-from binwalker.locomotion.config import LocomotionEnvConfig, to_dict
+from binwalker.locomotion.config import LocomotionEnvConfig
 from binwalker.locomotion.model import (
     build_training_spec,
     make_variants,
@@ -40,10 +39,6 @@ from binwalker.locomotion.terrain_grid import TerrainGrid
 from binwalker.robot import constants as C
 from binwalker.robot.index import RobotIndex
 from binwalker.robot.stand import FOOT_RADIUS, nominal_feet_base
-
-CRITIC_EXTRA = (
-    13  # height, terrain pitch, 4 contacts, friction, added mass, true lin vel (3), level, pad
-)
 
 
 @dataclass
@@ -98,8 +93,7 @@ class LocomotionEnv(VecEnv):
         self._out_sens = np.zeros((self.num_envs, cfg.decimation, self.model.nsensordata))
 
         n = self.num_envs
-        self.hip_xy = C.HIP_POS_BASE[:, :2]
-        self.feet_xy_ref = (nominal_feet_base()[:, :2] - self.hip_xy).astype(np.float32)
+        self.feet_xy_ref = (nominal_feet_base()[:, :2] - C.HIP_POS_BASE[:, :2]).astype(np.float32)
         self.cmd = np.zeros((n, 5), np.float32)
         self.cmd_timer = np.zeros(n)
         self.push_timer = np.zeros(n)
@@ -425,6 +419,3 @@ class LocomotionEnv(VecEnv):
         self.level[ids] = np.clip(
             self.level[ids] + up.astype(int) - down.astype(int), 0, self.cfg.terrain.rows - 1
         )
-
-    def config_dict(self) -> dict[str, Any]:
-        return to_dict(self.cfg)

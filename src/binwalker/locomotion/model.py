@@ -19,7 +19,7 @@ from binwalker.locomotion.config import LocomotionEnvConfig, Randomization
 from binwalker.robot import constants as C
 from binwalker.robot.assembly import RobotConfig, build_robot_spec
 from binwalker.robot.cabinet import CABINET_POS_BASE
-from binwalker.world.terrain import Heightfield
+from binwalker.world.terrain import Heightfield, add_heightfield_geom
 
 PAYLOAD_BODY = "payload"
 UNDESIRED_SITES: tuple[str, ...] = (
@@ -97,43 +97,17 @@ def build_training_spec(cfg: LocomotionEnvConfig, heightfield: Heightfield | Non
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=site,
         )
-    # Ground: plane or heightfield; low friction so the feet's (randomised) friction rules.
-    if heightfield is None:
-        spec.worldbody.add_geom(
-            name="ground",
-            type=mujoco.mjtGeom.mjGEOM_PLANE,
-            size=[0, 0, 0.05],
-            friction=[0.2, 0.005, 0.0001],
-            contype=3,
-            conaffinity=3,
-        )
-    else:
-        n = heightfield.heights.shape[0]
-        top = heightfield.max_height
-        hf = spec.add_hfield(
-            name="terrain",
-            nrow=n,
-            ncol=n,
-            size=[heightfield.size / 2, heightfield.size / 2, top, 0.1],
-        )
-        hf.userdata = (heightfield.heights / top).ravel().tolist()
-        spec.worldbody.add_geom(
-            name="ground",
-            type=mujoco.mjtGeom.mjGEOM_HFIELD,
-            hfieldname="terrain",
-            friction=[0.2, 0.005, 0.0001],
-            contype=3,
-            conaffinity=3,
-        )
-        # A plane at the terrain's lowest level catches robots that walk off the grid.
-        spec.worldbody.add_geom(
-            name="ground_outside",
-            type=mujoco.mjtGeom.mjGEOM_PLANE,
-            size=[0, 0, 0.05],
-            friction=[0.2, 0.005, 0.0001],
-            contype=3,
-            conaffinity=3,
-        )
+    # Ground: a plane, under a heightfield when there is one (the plane then catches robots
+    # that walk off the grid). Low friction so that the feet's (randomised) friction rules.
+    ground_kw = dict(friction=[0.2, 0.005, 0.0001], contype=3, conaffinity=3)
+    if heightfield is not None:
+        add_heightfield_geom(spec, heightfield, "terrain", "ground", **ground_kw)
+    spec.worldbody.add_geom(
+        name="ground" if heightfield is None else "ground_outside",
+        type=mujoco.mjtGeom.mjGEOM_PLANE,
+        size=[0, 0, 0.05],
+        **ground_kw,
+    )
     # Faster solver settings for training; pyramidal cones (no grasping happens here).
     spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.impratio = 1.0

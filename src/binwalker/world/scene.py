@@ -14,7 +14,13 @@ import numpy as np
 from binwalker.robot.assembly import RobotConfig, build_robot_spec
 from binwalker.robot.index import RobotIndex
 from binwalker.world.litter import LITTER_TYPES, add_litter
-from binwalker.world.terrain import TERRAINS, Heightfield, RoughTerrainConfig, make_rough
+from binwalker.world.terrain import (
+    TERRAINS,
+    Heightfield,
+    RoughTerrainConfig,
+    add_heightfield_geom,
+    make_rough,
+)
 
 OBSTACLE_TYPES: tuple[str, ...] = ("picnic_table", "bench")
 STATION_BODY = "station"
@@ -115,18 +121,8 @@ def _add_ground(spec: mujoco.MjSpec, cfg: SceneConfig) -> Heightfield | None:
         )
         return None
     hf = make_rough(cfg.seed, cfg.rough)
-    n = hf.heights.shape[0]
-    top = hf.max_height
-    field_ = spec.add_hfield(
-        name="rough", nrow=n, ncol=n, size=[hf.size / 2, hf.size / 2, top, 0.1]
-    )
-    field_.userdata = (hf.heights / top).ravel().tolist()
-    spec.worldbody.add_geom(
-        name="ground",
-        type=mujoco.mjtGeom.mjGEOM_HFIELD,
-        hfieldname="rough",
-        material="ground_mat",
-        friction=[1.0, 0.01, 0.001],
+    add_heightfield_geom(
+        spec, hf, "rough", "ground", material="ground_mat", friction=[1.0, 0.01, 0.001]
     )
     return hf
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import mujoco
 import numpy as np
 
 TERRAINS: tuple[str, ...] = ("flat", "rough")
@@ -93,3 +94,16 @@ def make_rough(seed: int, cfg: RoughTerrainConfig | None = None) -> Heightfield:
     h = h * blend
     h -= min(h.min(), 0.0)  # heightfields are non-negative; lift everything
     return Heightfield(h, cfg.size, cfg.resolution)
+
+
+def add_heightfield_geom(
+    spec: mujoco.MjSpec, hf: Heightfield, name: str, geom_name: str, **geom_kw: object
+) -> mujoco.MjsGeom:
+    """Add `hf` to `spec` as heightfield asset `name` and a world geom `geom_name` showing it."""
+    n = hf.heights.shape[0]
+    top = hf.max_height
+    field_ = spec.add_hfield(name=name, nrow=n, ncol=n, size=[hf.size / 2, hf.size / 2, top, 0.1])
+    field_.userdata = (hf.heights / top).ravel().tolist()
+    return spec.worldbody.add_geom(
+        name=geom_name, type=mujoco.mjtGeom.mjGEOM_HFIELD, hfieldname=name, **geom_kw
+    )

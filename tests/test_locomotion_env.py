@@ -67,3 +67,13 @@ def test_export_onnx_matches_torch(tmp_path: Path) -> None:
     assert info["onnx_vs_torch_max_abs_err"] <= 1e-5
     assert (tmp_path / "out" / "policy.onnx").is_file()
     assert (tmp_path / "out" / "policy.pt").is_file()
+
+
+def test_diverged_robot_ends_its_episode_with_no_reward() -> None:
+    env = LocomotionEnv(_small(make_flat_cfg()))
+    env.step(torch.zeros(8, 12))
+    env.state[0, env.qvel_adr + 2] = 1e4  # robot 0 shot upwards at a speed no physics reaches
+    _, rew, done, _ = env.step(torch.zeros(8, 12))
+    assert bool(done[0]) and float(rew[0]) == 0.0
+    assert not done[1:].any() and torch.isfinite(rew).all()
+    assert np.abs(env.qvel[0]).max() < 10.0  # reset

@@ -20,6 +20,8 @@ def _train(args: argparse.Namespace) -> int:
         seed=args.seed,
         init_from=Path(args.init_from) if args.init_from else None,
         reward_overrides=_parse_overrides(args.reward),
+        entropy_coef=args.entropy_coef,
+        contact_cone=args.contact_cone,
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -53,6 +55,15 @@ def register(groups: dict[str, Any]) -> None:
         default=[],
         metavar="TERM=WEIGHT",
         help="override a reward weight of a new run (repeatable)",
+    )
+    p.add_argument(
+        "--entropy-coef", type=float, default=None, help="PPO entropy coefficient of a new run"
+    )
+    p.add_argument(
+        "--contact-cone",
+        choices=("elliptic", "pyramidal"),
+        default=None,
+        help="friction cone of a new run's training model (default: elliptic, as deployed)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_train)

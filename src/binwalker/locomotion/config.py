@@ -107,6 +107,12 @@ class LocomotionEnvConfig:
     randomization: Randomization = field(default_factory=Randomization)
     terrain: TerrainCurriculum = field(default_factory=TerrainCurriculum)
     rewards: dict[str, float] = field(default_factory=default_reward_weights)
+    # Contact model. The deployment robot needs elliptic cones with impratio 10 to hold litter in
+    # the gripper; a policy trained on pyramidal cones loses footing under that model (see
+    # docs/benchmarks.md), so training uses the deployment contact model by default.
+    contact_cone: str = "elliptic"  # "elliptic" or "pyramidal"
+    impratio: float = 10.0
+    solver_iterations: int = 20
     nthread: int = 2
     seed: int = 0
 

@@ -40,6 +40,8 @@ from binwalker.robot import constants as C
 from binwalker.robot.index import RobotIndex
 from binwalker.robot.stand import FOOT_RADIUS, nominal_feet_base
 
+MAX_QVEL = 100.0  # [rad/s, m/s]; beyond this in any dof the physics has diverged
+
 
 @dataclass
 class StepInfo:
@@ -364,6 +366,13 @@ class LocomotionEnv(VecEnv):
             undesired_contacts=undesired,
         )
         reward, parts = compute_rewards(rs, cfg.rewards, self.dt)
+        # A robot whose physics blew up (rare solver divergence: no real joint or base reaches
+        # these speeds) ends its episode with no reward, so one bad step cannot swamp the batch.
+        diverged = ~np.isfinite(qv).all(axis=1) | (np.abs(qv).max(axis=1) > MAX_QVEL)
+        if diverged.any():
+            reward = np.where(diverged, 0.0, reward).astype(np.float32)
+            for value in parts.values():
+                value[diverged] = 0.0
         base_contact = sens[:, :, self.sensors.undesired_touch.start].max(axis=1) > 1.0
         fell = (
             (np.abs(roll) > cfg.max_tilt_rad)
@@ -371,6 +380,7 @@ class LocomotionEnv(VecEnv):
             | (height < cfg.min_height)
             | base_contact
             | ~np.isfinite(qp).all(axis=1)
+            | diverged
         )
         timeout = self.episode_length_buf.numpy() >= self.max_episode_length
         done = fell | timeout
@@ -398,6 +408,7 @@ class LocomotionEnv(VecEnv):
                 log[f"/reward/{name}"] = float(np.mean(sums[done_ids]) / cfg.episode_s)
                 sums[done_ids] = 0.0
             log["/episode/fall_rate"] = float(np.mean(fell[done_ids]))
+            log["/episode/diverged"] = float(np.sum(diverged[done_ids]))
             if self.terrain is not None:
                 self._update_levels(done_ids, fell)
                 log["/terrain/level_mean"] = float(self.level.mean())

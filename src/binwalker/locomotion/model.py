@@ -108,10 +108,19 @@ def build_training_spec(cfg: LocomotionEnvConfig, heightfield: Heightfield | Non
         size=[0, 0, 0.05],
         **ground_kw,
     )
-    # Faster solver settings for training; pyramidal cones (no grasping happens here).
-    spec.option.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
-    spec.option.impratio = 1.0
-    spec.option.iterations = 20
+    cones = {
+        "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
+        "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
+    }
+    if cfg.contact_cone not in cones:
+        raise ValueError(
+            f"contact_cone {cfg.contact_cone!r} unknown; expected one of {sorted(cones)}"
+        )
+    if cfg.impratio < 1.0:
+        raise ValueError(f"impratio must be >= 1, got {cfg.impratio}")
+    spec.option.cone = cones[cfg.contact_cone]
+    spec.option.impratio = cfg.impratio
+    spec.option.iterations = cfg.solver_iterations
     spec.option.ls_iterations = 10
     return spec
 

@@ -55,6 +55,8 @@ def train(
     seed: int = 0,
     init_from: Path | None = None,
     reward_overrides: dict[str, float] | None = None,
+    entropy_coef: float | None = None,
+    contact_cone: str | None = None,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
 
@@ -75,6 +77,14 @@ def train(
         env_cfg.seed = seed
         if num_envs is not None:
             env_cfg.num_envs = num_envs
+        if entropy_coef is not None:
+            if entropy_coef < 0:
+                raise ValueError(f"entropy_coef must be >= 0, got {entropy_coef}")
+            ppo_cfg["algorithm"]["entropy_coef"] = float(entropy_coef)
+        if contact_cone is not None:
+            env_cfg.contact_cone = contact_cone
+            if contact_cone == "pyramidal":
+                env_cfg.impratio = 1.0
         for key, value in (reward_overrides or {}).items():
             if key not in env_cfg.rewards:
                 raise KeyError(f"unknown reward {key!r}; expected one of {sorted(env_cfg.rewards)}")

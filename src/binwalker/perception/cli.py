@@ -51,6 +51,7 @@ def cmd_train_detector(args: argparse.Namespace) -> int:
         fraction=args.fraction,
         seed=args.seed,
         export_hw=tuple(args.export_hw),
+        init_weights=args.init_weights or "",
     )
     try:
         report = train_detector(
@@ -136,6 +137,11 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--fraction", type=float, default=1.0, help="share of the train split used")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue WORK/train/weights/last.pt")
+    p.add_argument(
+        "--init-weights",
+        default=None,
+        help="fine-tune from this .pt (e.g. an earlier run's best.pt) instead of from scratch",
+    )
     p.add_argument(
         "--export-only", action="store_true", help="validate + export WORK/train/weights/best.pt"
     )

@@ -47,6 +47,7 @@ class TrainConfig:
     nbs: int = 16  # nominal batch: one optimizer step per batch (few steps on a CPU budget)
     warmup_epochs: float = 1.0
     cache: str = "ram"  # decoded, resized images kept in memory (saves JPEG decoding)
+    init_weights: str = ""  # a .pt of an earlier run to fine-tune from (fresh lr schedule)
 
 
 def _ultralytics_train(data_yaml: Path, work_dir: Path, cfg: TrainConfig, resume: bool):
@@ -59,7 +60,11 @@ def _ultralytics_train(data_yaml: Path, work_dir: Path, cfg: TrainConfig, resume
         model = YOLO(str(last))
         model.train(resume=True, device="cpu", workers=cfg.workers)
         return model, work_dir / "train"
-    model = YOLO(cfg.model_yaml)
+    if cfg.init_weights and not Path(cfg.init_weights).is_file():
+        raise FileNotFoundError(
+            f"--init-weights {cfg.init_weights} not found; pass a .pt checkpoint"
+        )
+    model = YOLO(cfg.init_weights or cfg.model_yaml)
     model.train(
         data=str(data_yaml),
         epochs=cfg.epochs,
@@ -69,7 +74,7 @@ def _ultralytics_train(data_yaml: Path, work_dir: Path, cfg: TrainConfig, resume
         device="cpu",
         amp=False,
         plots=False,
-        pretrained=False,
+        pretrained=bool(cfg.init_weights),
         seed=cfg.seed,
         deterministic=False,
         patience=cfg.patience,

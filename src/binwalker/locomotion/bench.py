@@ -15,11 +15,14 @@ import numpy as np
 import torch
 
 
-def bench_train(num_envs: int = 512, iterations: int = 5, seed: int = 0) -> dict[str, Any]:
+def bench_train(
+    num_envs: int = 512, iterations: int = 5, seed: int = 0, update_threads: int = 1
+) -> dict[str, Any]:
     from rsl_rl.runners import OnPolicyRunner
 
     from binwalker.locomotion.config import make_flat_cfg, make_ppo_cfg
     from binwalker.locomotion.env import LocomotionEnv
+    from binwalker.locomotion.train import threads_for_update
 
     torch.set_num_threads(1)
     cfg = make_flat_cfg()
@@ -27,6 +30,7 @@ def bench_train(num_envs: int = 512, iterations: int = 5, seed: int = 0) -> dict
     env = LocomotionEnv(cfg)
     ppo = make_ppo_cfg()
     runner = OnPolicyRunner(env, json.loads(json.dumps(ppo)), log_dir=None, device="cpu")
+    threads_for_update(runner, update_threads)
     runner.learn(1)  # warm-up iteration (allocations, normaliser)
     t0 = time.perf_counter()
     runner.learn(iterations)
@@ -62,4 +66,5 @@ def bench_train(num_envs: int = 512, iterations: int = 5, seed: int = 0) -> dict
         "num_envs": num_envs,
         "iterations": iterations,
         "nthread": cfg.nthread,
+        "update_threads": update_threads,
     }

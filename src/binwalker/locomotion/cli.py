@@ -22,6 +22,8 @@ def _train(args: argparse.Namespace) -> int:
         reward_overrides=_parse_overrides(args.reward),
         entropy_coef=args.entropy_coef,
         contact_cone=args.contact_cone,
+        update_threads=args.update_threads,
+        init_std_scale=args.init_std_scale,
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -64,6 +66,15 @@ def register(groups: dict[str, Any]) -> None:
         choices=("elliptic", "pyramidal"),
         default=None,
         help="friction cone of a new run's training model (default: elliptic, as deployed)",
+    )
+    p.add_argument(
+        "--update-threads", type=int, default=1, help="torch threads for the PPO update only"
+    )
+    p.add_argument(
+        "--init-std-scale",
+        type=float,
+        default=None,
+        help="multiply the action noise std of the --init-from checkpoint (fine-tuning)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_train)
@@ -111,7 +122,9 @@ def _eval(args: argparse.Namespace) -> int:
 def _bench(args: argparse.Namespace) -> int:
     from binwalker.locomotion.bench import bench_train
 
-    result = bench_train(num_envs=args.num_envs, iterations=args.iterations)
+    result = bench_train(
+        num_envs=args.num_envs, iterations=args.iterations, update_threads=args.update_threads
+    )
     print(json.dumps(result, indent=2) if args.json else result)
     return 0
 
@@ -120,6 +133,9 @@ def _register_more(groups: dict[str, Any]) -> None:
     p = groups["bench"].add_parser("train", help="training env steps/s vs the physics bound")
     p.add_argument("--num-envs", type=int, default=512)
     p.add_argument("--iterations", type=int, default=5)
+    p.add_argument(
+        "--update-threads", type=int, default=1, help="torch threads for the PPO update only"
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_bench)
 

@@ -31,6 +31,27 @@ def _raise_interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt(f"signal {signum}")
 
 
+def threads_for_update(runner: Any, n: int) -> None:
+    """Run the runner's PPO updates on `n` torch threads and the rest of training on one.
+
+    During the update the physics thread pool is idle, so a second core is free; during
+    collection torch must stay on one thread (its idle OpenMP workers would compete with the
+    physics threads).
+    """
+    if n <= 1:
+        return
+    update = runner.alg.update
+
+    def update_on_n_threads(*args: Any, **kwargs: Any) -> Any:
+        torch.set_num_threads(n)
+        try:
+            return update(*args, **kwargs)
+        finally:
+            torch.set_num_threads(1)
+
+    runner.alg.update = update_on_n_threads
+
+
 def latest_checkpoint(run_dir: Path) -> Path | None:
     ckpts = sorted(run_dir.glob("model_*.pt"), key=lambda p: int(re.findall(r"\d+", p.stem)[-1]))
     return ckpts[-1] if ckpts else None
@@ -57,6 +78,8 @@ def train(
     reward_overrides: dict[str, float] | None = None,
     entropy_coef: float | None = None,
     contact_cone: str | None = None,
+    update_threads: int = 1,
+    init_std_scale: float | None = None,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
 
@@ -98,12 +121,18 @@ def train(
     runner = OnPolicyRunner(
         env, json.loads(json.dumps(ppo_cfg)), log_dir=str(run_dir), device="cpu"
     )
+    threads_for_update(runner, update_threads)
     start_it = 0
     ckpt = latest_checkpoint(run_dir) if resume else init_from
     if ckpt is not None:
         runner.load(str(ckpt))  # our own checkpoint (optimizer state included)
         start_it = runner.current_learning_iteration + 1
         runner.current_learning_iteration = start_it
+    if init_std_scale is not None and not resume:
+        if not init_std_scale > 0:
+            raise ValueError(f"init_std_scale must be > 0, got {init_std_scale}")
+        with torch.no_grad():  # less exploration noise for a fine-tuning stage
+            runner.alg.actor.distribution.std_param.mul_(init_std_scale)
     report_path = run_dir / "train_report.json"
     previous = json.loads(report_path.read_text()) if (resume and report_path.is_file()) else {}
     t0 = time.time()
@@ -137,6 +166,7 @@ def train(
                 "iterations": iterations,
                 "wall_time_s": wall,
                 "init_from": str(init_from or ""),
+                "init_std_scale": init_std_scale,
             },
         ],
     }

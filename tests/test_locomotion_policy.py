@@ -41,3 +41,15 @@ def test_policy_walks_forward() -> None:
     data, h = _run(BaseCommand(vx=0.4), 4.0)
     assert data.qpos[0] > 0.8, f"walked only {data.qpos[0]:.2f} m in 4 s at 0.4 m/s"
     assert min(h) > 0.2 and abs(data.qpos[1]) < 0.4
+
+
+def test_batched_evaluation_reports_falls_and_tracking() -> None:
+    from binwalker.locomotion.batch_eval import evaluate_batched
+
+    r = evaluate_batched(robots=4, seconds=1.6, settle_s=0.5)
+    assert r["robots"] == 4 and r["physics_hz"] == 500 and r["policy_hz"] == 50
+    assert 0 <= r["falls"] <= 4
+    assert set(r["rmse"]) == {"vx", "vy", "wz", "height", "pitch"}
+    assert all(np.isfinite(v) and 0 <= v < 1.0 for v in r["rmse"].values())
+    with pytest.raises(ValueError, match="must divide"):
+        evaluate_batched(robots=4, seconds=1.0, physics_dt=0.003)

@@ -167,3 +167,38 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval)
+
+    p = groups["eval"].add_parser(
+        "locomotion-batch",
+        help="diagnostic: the policy in the batched training env (many robots, any contact model)",
+    )
+    p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
+    p.add_argument("--contact-cone", choices=("elliptic", "pyramidal"), default="elliptic")
+    p.add_argument("--impratio", type=float, default=10.0)
+    p.add_argument("--physics-dt", type=float, default=0.002, help="[s]")
+    p.add_argument("--robots", type=int, default=256)
+    p.add_argument("--seconds", type=float, default=10.0)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=_eval_batch)
+
+
+def _eval_batch(args: argparse.Namespace) -> int:
+    from binwalker.locomotion.batch_eval import evaluate_batched
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+
+    try:
+        result = evaluate_batched(
+            Path(args.policy) if args.policy else DEFAULT_POLICY_DIR,
+            contact_cone=args.contact_cone,
+            impratio=args.impratio,
+            physics_dt=args.physics_dt,
+            robots=args.robots,
+            seconds=args.seconds,
+            seed=args.seed,
+        )
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"error: {exc}")
+        return 2
+    print(json.dumps(result, indent=2) if args.json else result)
+    return 0

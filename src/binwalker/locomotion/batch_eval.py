@@ -1,0 +1,103 @@
+"""`binwalker eval locomotion-batch`: a policy in the batched training environment.
+
+A large-sample diagnostic beside the deployment evaluation (`eval locomotion`): many robots at
+once with the training randomisation (friction, masses, gains, pushes, arm poses, commands),
+the deterministic policy (no exploration or action noise), and a chosen contact model and
+physics step. It answers "how does this policy do under contact model X at step dt" with
+hundreds of robot-episodes in a minute, where the deployment evaluation runs one robot.
+
+Reported: falls per robot-episode of `seconds`, and tracking RMSE over the robots standing,
+leaving out the first `settle_s` after each command change (as `eval locomotion` does).
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from binwalker.locomotion.config import from_dict
+from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+
+KEYS = ("vx", "vy", "wz", "height", "pitch")
+
+
+def evaluate_batched(
+    policy_dir: Path = DEFAULT_POLICY_DIR,
+    contact_cone: str = "elliptic",
+    impratio: float = 10.0,
+    physics_dt: float = 0.002,
+    robots: int = 256,
+    seconds: float = 10.0,
+    settle_s: float = 1.0,
+    seed: int = 0,
+) -> dict[str, Any]:
+    import onnxruntime as ort
+    import torch
+
+    from binwalker.locomotion.env import LocomotionEnv
+
+    onnx_path, cfg_path = policy_dir / "policy.onnx", policy_dir / "config.yaml"
+    if not (onnx_path.is_file() and cfg_path.is_file()):
+        raise FileNotFoundError(f"no policy in {policy_dir}: expected policy.onnx and config.yaml")
+    if robots < 1 or seconds <= 0:
+        raise ValueError(f"robots must be >= 1 and seconds > 0, got {robots} and {seconds}")
+    torch.set_num_threads(1)
+    t_wall = time.perf_counter()
+    cfg = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
+    control_dt = cfg.physics_dt * cfg.decimation
+    decimation = int(round(control_dt / physics_dt))
+    if decimation < 1 or abs(decimation * physics_dt - control_dt) > 1e-9:
+        raise ValueError(f"physics_dt {physics_dt} s must divide the policy period {control_dt} s")
+    cfg.num_envs, cfg.seed = robots, seed
+    cfg.contact_cone, cfg.impratio = contact_cone, impratio
+    cfg.physics_dt, cfg.decimation = physics_dt, decimation
+    cfg.randomization.action_noise = 0.0
+    env = LocomotionEnv(cfg)
+    session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
+    obs = env.get_observations()["policy"].numpy()
+    n_steps = int(round(seconds / control_dt))
+    falls = np.zeros(robots)
+    since = np.zeros(robots)
+    prev_cmd = env.cmd.copy()
+    errs: dict[str, list[np.ndarray]] = {k: [] for k in KEYS}
+    for _ in range(n_steps):
+        act = session.run(["actions"], {"obs": obs.astype(np.float32)})[0]
+        out, _, done, _ = env.step(torch.from_numpy(act))
+        obs = out["policy"].numpy()
+        info = env.last_info
+        falls += info.fell
+        changed = (info.cmd != prev_cmd).any(axis=1)
+        since = np.where(changed, 0.0, since + control_dt)
+        prev_cmd = env.cmd.copy()
+        ok = ~info.fell & (since >= settle_s)
+        c = info.cmd
+        e = {
+            "vx": info.lin_vel_b[:, 0] - c[:, 0],
+            "vy": info.lin_vel_b[:, 1] - c[:, 1],
+            "wz": info.ang_vel_b[:, 2] - c[:, 2],
+            "height": info.height - (cfg.nominal_height + c[:, 3]),
+            "pitch": info.pitch - c[:, 4],
+        }
+        for k in KEYS:
+            errs[k].append(e[k][ok])
+        since[done.numpy().astype(bool)] = 0.0
+    rmse = {k: float(np.sqrt(np.mean(np.concatenate(v) ** 2))) for k, v in errs.items()}
+    return {
+        "robots": robots,
+        "seconds": seconds,
+        "falls": int(falls.sum()),
+        "falls_per_robot_episode": float(falls.sum() / robots),
+        "rmse": rmse,
+        "contact_model": f"{contact_cone}, impratio {impratio:g}",
+        "physics_hz": round(1.0 / physics_dt),
+        "policy_hz": round(1.0 / control_dt),
+        "settle_s": settle_s,
+        "pushes": f"+-{cfg.randomization.push_velocity} m/s every "
+        f"{cfg.randomization.push_interval_s[0]:g}-{cfg.randomization.push_interval_s[1]:g} s",
+        "policy_dir": str(policy_dir),
+        "wall_time_s": time.perf_counter() - t_wall,
+    }

@@ -330,3 +330,30 @@ def test_a_fall_aborts_or_waits_for_the_controller_to_stand_up() -> None:
                 )
             )
         assert mission.state == S.SEARCH
+
+
+def test_a_base_pressed_against_an_unmapped_obstacle_backs_off_and_replans() -> None:
+    """An invisible wall at x = 1 blocks forward motion: after `unstick_s` without progress the
+    base walks backwards for `unstick_backup_s`, then follows a fresh plan."""
+    from binwalker.mission.controller import MissionConfig
+
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    cfg = MissionConfig(unstick_s=2.0, stall_s=60.0)
+    mission = MissionController(
+        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
+    )
+    kin = KinematicWorld([], Pose2D())
+    step = kin.step
+    commands: list[float] = []
+
+    def blocked_step(vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
+        commands.append(vx)
+        step(vx, vy, wz, dt)
+        kin.x = min(kin.x, 1.0)
+
+    kin.step = blocked_step
+    _run(mission, kin, None, 30.0)
+    assert mission.unstick_count >= 1
+    backing = [v for v in commands if v < 0]
+    assert len(backing) >= int(cfg.unstick_backup_s / 0.02) - 1
+    assert all(v == pytest.approx(-cfg.unstick_speed) for v in backing)

@@ -94,7 +94,7 @@ class MissionConfig:
     station_offset: float = 0.50  # station centre to base centre, along base -y
     station_tol: float = 0.12  # [m] the station box is 0.6 m wide: 12 cm still drops inside
     station_yaw_tol: float = 0.08
-    inflation: float = 0.45  # robot radius + margin around obstacles on the map
+    inflation: float = 0.55  # robot half-length (0.45 m) + 0.1 m for path-following error
     station_inflation: float = 0.15  # around the station (the robot must stand next to it)
     search_spacing: float = 1.6  # distance between the search route's rows
     search_margin: float = 0.8  # search area: bounding box of the map's objects grown by this
@@ -102,6 +102,9 @@ class MissionConfig:
     gap_min_cells: int = 6  # unseen regions smaller than this (0.25 m cells) are ignored
     waypoint_tol: float = 0.6  # passing this close to a search waypoint visits it
     stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
+    unstick_s: float = 6.0  # no progress for this long, far from the goal: back off and replan
+    unstick_backup_s: float = 1.5  # how long to walk backwards when unsticking
+    unstick_speed: float = 0.25  # [m/s]
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
@@ -179,6 +182,10 @@ class MissionController:
         self._path_goal: tuple[float, float, float | None] | None = None
         self._best_dist = math.inf
         self._t_best = 0.0
+        self._now = 0.0
+        self._backup_until = -math.inf
+        self._t_unstick = -math.inf
+        self.unstick_count = 0
         self._blocked: str | None = None
         self._prev: Proprio | None = None
         self._speed = 0.0
@@ -716,6 +723,7 @@ class MissionController:
         if not self.can_walk:
             return Twist()
         pose = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
+        self._now = pr.t
         if self.state == S.SEARCH:  # a blocked search waypoint is skipped, not a dead end
             return self._walk_search(pr, pose)
         if self._blocked is not None:
@@ -799,6 +807,17 @@ class MissionController:
         if self._path_goal is None:
             return Twist()
         gx, gy, gyaw = self._path_goal
+        # Unsticking: pressed against something the map does not show (or a corner cut too
+        # close), walk backwards for a moment and plan again from there.
+        now, cfg = self._now, self.cfg
+        if now < self._backup_until:
+            return Twist(vx=-cfg.unstick_speed)
+        far = math.hypot(gx - pose.x, gy - pose.y) > 0.6
+        if far and now - self._t_best > cfg.unstick_s and now - self._t_unstick > cfg.unstick_s:
+            self._t_unstick, self._backup_until = now, now + cfg.unstick_backup_s
+            self.unstick_count += 1
+            self._path = None
+            return Twist(vx=-cfg.unstick_speed)
         if self._path is None:
             path = astar(grid, (pose.x, pose.y), (gx, gy))
             if path is None:

@@ -81,7 +81,7 @@ env:
     base_linear_velocity: 2.0
     base_linear_velocity_precise: 2.0
     yaw_rate_tracking: 1.0
-    yaw_rate_precise: 1.0
+    yaw_rate_precise: 2.0
     base_angular_velocity: 0.25
     vertical_velocity: 2.0
     base_orientation: 5.0
@@ -97,6 +97,9 @@ env:
     feet_contact_suggestion: 0.25
     feet_height_clearance: 0.25
     feet_to_hips: 1.5
+  contact_cone: elliptic
+  impratio: 10.0
+  solver_iterations: 20
   nthread: 2
   seed: 0
 ppo:
@@ -132,7 +135,7 @@ ppo:
     gamma: 0.99
     lam: 0.95
     value_loss_coef: 1.0
-    entropy_coef: 0.005
+    entropy_coef: 0.001
     learning_rate: 0.001
     max_grad_norm: 1.0
     schedule: adaptive

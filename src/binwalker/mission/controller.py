@@ -113,6 +113,9 @@ class MissionConfig:
     fall_tilt: float = 0.9  # base tilt from vertical that counts as fallen
     fall_height: float = 0.17  # base height above ground that counts as fallen
     limits: VelocityLimits = field(default_factory=VelocityLimits)
+    # share of the policy's trained command ranges the mission uses (the policy falls more
+    # near the edges of its ranges: sharp arcs started from standstill)
+    limit_fraction: float = 0.7
 
 
 @dataclass(frozen=True)

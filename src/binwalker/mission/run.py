@@ -152,7 +152,7 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
 
 
 def _limits_from_policy(cfg: MissionConfig, legs) -> MissionConfig:
-    """Velocity limits at 90 % of the command ranges the locomotion policy was trained on."""
+    """Velocity limits at `cfg.limit_fraction` of the command ranges the policy was trained on."""
     from dataclasses import replace
 
     from binwalker.mission.planner import VelocityLimits
@@ -161,9 +161,9 @@ def _limits_from_policy(cfg: MissionConfig, legs) -> MissionConfig:
     if ranges is None:
         return cfg
     lim = VelocityLimits(
-        vx=0.9 * min(abs(ranges.vx[0]), abs(ranges.vx[1])),
-        vy=0.9 * min(abs(ranges.vy[0]), abs(ranges.vy[1])),
-        wz=0.9 * min(abs(ranges.wz[0]), abs(ranges.wz[1])),
+        vx=cfg.limit_fraction * min(abs(ranges.vx[0]), abs(ranges.vx[1])),
+        vy=cfg.limit_fraction * min(abs(ranges.vy[0]), abs(ranges.vy[1])),
+        wz=cfg.limit_fraction * min(abs(ranges.wz[0]), abs(ranges.wz[1])),
     )
     return replace(cfg, limits=lim)
 

@@ -16,7 +16,7 @@ import torch
 
 
 def bench_train(
-    num_envs: int = 512, iterations: int = 5, seed: int = 0, update_threads: int = 1
+    num_envs: int = 512, iterations: int = 5, seed: int = 0, update_threads: int = 2
 ) -> dict[str, Any]:
     from rsl_rl.runners import OnPolicyRunner
 

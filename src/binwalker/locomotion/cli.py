@@ -68,7 +68,10 @@ def register(groups: dict[str, Any]) -> None:
         help="friction cone of a new run's training model (default: elliptic, as deployed)",
     )
     p.add_argument(
-        "--update-threads", type=int, default=1, help="torch threads for the PPO update only"
+        "--update-threads",
+        type=int,
+        default=2,
+        help="torch threads for the PPO update only (1 when other jobs share the cores)",
     )
     p.add_argument(
         "--init-std-scale",
@@ -134,7 +137,10 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument("--num-envs", type=int, default=512)
     p.add_argument("--iterations", type=int, default=5)
     p.add_argument(
-        "--update-threads", type=int, default=1, help="torch threads for the PPO update only"
+        "--update-threads",
+        type=int,
+        default=2,
+        help="torch threads for the PPO update only (1 when other jobs share the cores)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_bench)

@@ -78,7 +78,7 @@ def train(
     reward_overrides: dict[str, float] | None = None,
     entropy_coef: float | None = None,
     contact_cone: str | None = None,
-    update_threads: int = 1,
+    update_threads: int = 2,
     init_std_scale: float | None = None,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.

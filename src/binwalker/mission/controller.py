@@ -185,7 +185,6 @@ class MissionController:
         self._path_goal: tuple[float, float, float | None] | None = None
         self._best_dist = math.inf
         self._t_best = 0.0
-        self._now = 0.0
         self._backup_until = -math.inf
         self._t_unstick = -math.inf
         self.unstick_count = 0
@@ -726,7 +725,6 @@ class MissionController:
         if not self.can_walk:
             return Twist()
         pose = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
-        self._now = pr.t
         if self.state == S.SEARCH:  # a blocked search waypoint is skipped, not a dead end
             return self._walk_search(pr, pose)
         if self._blocked is not None:
@@ -812,7 +810,8 @@ class MissionController:
         gx, gy, gyaw = self._path_goal
         # Unsticking: pressed against something the map does not show (or a corner cut too
         # close), walk backwards for a moment and plan again from there.
-        now, cfg = self._now, self.cfg
+        assert self._prev is not None  # tick() records this tick's proprio before walking
+        now, cfg = self._prev.t, self.cfg
         if now < self._backup_until:
             return Twist(vx=-cfg.unstick_speed)
         far = math.hypot(gx - pose.x, gy - pose.y) > 0.6

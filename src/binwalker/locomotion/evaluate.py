@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from binwalker.locomotion.interface import BaseCommand
+from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
 from binwalker.robot import constants as C
@@ -106,8 +107,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     scene = _add_cabinet_load(_loaded_scene(cfg))
     model, idx = scene.model, scene.index
     if cfg.pyramidal:
-        model.opt.cone = mujoco.mjtCone.mjCONE_PYRAMIDAL
-        model.opt.impratio = 1.0
+        set_contact_model(model.opt, "pyramidal", 1.0)
     data = mujoco.MjData(model)
     policy = LocomotionPolicy(model, idx, policy_dir)
     decim = int(round(policy.control_dt / model.opt.timestep))

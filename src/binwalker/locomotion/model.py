@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -36,6 +37,19 @@ class SensorLayout:
     foot_pos: slice  # 4 x 3 foot centres, world [m]
     foot_touch: slice  # 4 normal forces [N]
     undesired_touch: slice  # len(UNDESIRED_SITES) normal forces [N]
+
+
+CONES = {"elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC, "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL}
+
+
+def set_contact_model(option: Any, cone: str, impratio: float) -> None:
+    """Friction cone and impedance ratio on `spec.option` or a compiled `model.opt`."""
+    if cone not in CONES:
+        raise ValueError(f"contact_cone {cone!r} unknown; expected one of {sorted(CONES)}")
+    if impratio < 1.0:
+        raise ValueError(f"impratio must be >= 1, got {impratio}")
+    option.cone = CONES[cone]
+    option.impratio = impratio
 
 
 def build_training_spec(cfg: LocomotionEnvConfig, heightfield: Heightfield | None) -> mujoco.MjSpec:
@@ -108,18 +122,7 @@ def build_training_spec(cfg: LocomotionEnvConfig, heightfield: Heightfield | Non
         size=[0, 0, 0.05],
         **ground_kw,
     )
-    cones = {
-        "elliptic": mujoco.mjtCone.mjCONE_ELLIPTIC,
-        "pyramidal": mujoco.mjtCone.mjCONE_PYRAMIDAL,
-    }
-    if cfg.contact_cone not in cones:
-        raise ValueError(
-            f"contact_cone {cfg.contact_cone!r} unknown; expected one of {sorted(cones)}"
-        )
-    if cfg.impratio < 1.0:
-        raise ValueError(f"impratio must be >= 1, got {cfg.impratio}")
-    spec.option.cone = cones[cfg.contact_cone]
-    spec.option.impratio = cfg.impratio
+    set_contact_model(spec.option, cfg.contact_cone, cfg.impratio)
     spec.option.iterations = cfg.solver_iterations
     spec.option.ls_iterations = 10
     return spec

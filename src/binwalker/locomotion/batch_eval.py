@@ -70,9 +70,10 @@ def evaluate_batched(
         obs = out["policy"].numpy()
         info = env.last_info
         falls += info.fell
+        # info.cmd is the command this step ran under (env.cmd may already hold the next one)
         changed = (info.cmd != prev_cmd).any(axis=1)
         since = np.where(changed, 0.0, since + control_dt)
-        prev_cmd = env.cmd.copy()
+        prev_cmd = info.cmd
         ok = ~info.fell & (since >= settle_s)
         c = info.cmd
         e = {

@@ -45,6 +45,17 @@ def test_arm_held_at_the_pose_drawn_at_reset() -> None:
     assert (arm0 >= -2.9).all() and (np.ptp(arm0, axis=0) > 0).all()  # drawn, not fixed
 
 
+def test_arm_rest_fraction_puts_that_share_near_the_rest_pose() -> None:
+    from binwalker.robot import constants as C
+
+    for frac, lo, hi in ((0.0, 0, 3), (1.0, 64, 64), (0.5, 16, 48)):
+        cfg = _small(make_flat_cfg())
+        cfg.num_envs, cfg.randomization.arm_rest_fraction = 64, frac
+        env = LocomotionEnv(cfg)
+        near = (np.abs(env.q_arm - C.ARM_REST_Q) <= 0.1 + 1e-6).all(axis=1).sum()
+        assert lo <= near <= hi, (frac, near)
+
+
 def test_export_onnx_matches_torch(tmp_path: Path) -> None:
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict

@@ -53,3 +53,7 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
     assert all(np.isfinite(v) and 0 <= v < 1.0 for v in r["rmse"].values())
     with pytest.raises(ValueError, match="must divide"):
         evaluate_batched(robots=4, seconds=1.0, physics_dt=0.003)
+    with pytest.raises(ValueError, match="arm must be one of"):
+        evaluate_batched(robots=4, seconds=1.0, arm="folded")
+    r = evaluate_batched(robots=4, seconds=0.4, settle_s=0.2, arm="rest", command_scale=0.5)
+    assert r["arm"] == "rest" and r["command_scale"] == 0.5

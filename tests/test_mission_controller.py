@@ -354,6 +354,7 @@ def test_a_base_pressed_against_an_unmapped_obstacle_backs_off_and_replans() -> 
     kin.step = blocked_step
     _run(mission, kin, None, 30.0)
     assert mission.unstick_count >= 1
-    backing = [v for v in commands if v < 0]
-    assert len(backing) >= int(cfg.unstick_backup_s / 0.02) - 1
-    assert all(v == pytest.approx(-cfg.unstick_speed) for v in backing)
+    # commands ramp at the smoother's rate (0.6 m/s^2: 0.4 s from 0 to -0.25 m/s)
+    backing = [v for v in commands if v < -0.5 * cfg.unstick_speed]
+    assert len(backing) >= int((cfg.unstick_backup_s - 0.5) / 0.02)
+    assert min(commands) == pytest.approx(-cfg.unstick_speed)

@@ -6,9 +6,13 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 
 from binwalker.mission.planner import (
+    AccelLimits,
+    CommandSmoother,
     Footprint,
+    Twist,
     VelocityLimits,
     astar,
     build_grid,
@@ -85,3 +89,26 @@ def test_follower_reaches_the_goal_pose() -> None:
 def test_follower_turns_in_place_when_facing_away() -> None:
     tw, arrived = follow_path(Pose2D(0, 0, math.pi), [(0, 0), (3, 0)], None)
     assert not arrived and tw.vx == 0.0 and abs(tw.wz) > 0
+
+
+def test_forward_speed_fades_out_toward_the_turn_in_place_threshold() -> None:
+    """No step in vx when the heading error crosses 1.2 rad (it tipped the learned policy)."""
+    path = [(0.0, 0.0), (5.0, 0.0)]
+    speeds = [
+        follow_path(Pose2D(0.0, 0.0, yaw), path, None)[0].vx for yaw in np.linspace(0.0, 1.3, 131)
+    ]
+    assert speeds[0] == 0.4 and speeds[-1] == 0.0
+    assert max(abs(a - b) for a, b in itertools.pairwise(speeds)) < 0.02
+    assert all(a >= b for a, b in itertools.pairwise(speeds))
+
+
+def test_command_smoother_limits_the_rate_and_reaches_the_target() -> None:
+    sm = CommandSmoother(AccelLimits(ax=0.5, ay=0.5, az=1.0))
+    out = [sm.step(Twist(0.4, -0.2, 0.3), 0.02) for _ in range(100)]
+    assert out[0].vx == 0.01 and out[0].vy == -0.01 and out[0].wz == 0.02
+    for a, b in itertools.pairwise(out):
+        assert abs(b.vx - a.vx) <= 0.01 + 1e-12 and abs(b.wz - a.wz) <= 0.02 + 1e-12
+    assert out[-1] == Twist(0.4, -0.2, 0.3)
+    assert sm.step(Twist(), 0.0) == Twist(0.4, -0.2, 0.3)  # no time, no change
+    with pytest.raises(ValueError, match="dt must be"):
+        sm.step(Twist(), -0.01)

@@ -23,6 +23,7 @@ from binwalker.locomotion.config import from_dict
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
 
 KEYS = ("vx", "vy", "wz", "height", "pitch")
+ARM_MODES = {"random": 0.0, "rest": 1.0}  # share of robots with the arm at rest
 
 
 def evaluate_batched(
@@ -34,7 +35,12 @@ def evaluate_batched(
     seconds: float = 10.0,
     settle_s: float = 1.0,
     seed: int = 0,
+    arm: str = "random",
+    command_scale: float = 1.0,
 ) -> dict[str, Any]:
+    """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation) or "rest"
+    (the pose the mission walks in). `command_scale` shrinks the velocity command ranges (the
+    mission walks at 70 % of them)."""
     import onnxruntime as ort
     import torch
 
@@ -45,6 +51,10 @@ def evaluate_batched(
         raise FileNotFoundError(f"no policy in {policy_dir}: expected policy.onnx and config.yaml")
     if robots < 1 or seconds <= 0:
         raise ValueError(f"robots must be >= 1 and seconds > 0, got {robots} and {seconds}")
+    if arm not in ARM_MODES:
+        raise ValueError(f"arm must be one of {sorted(ARM_MODES)}, got {arm!r}")
+    if not 0 < command_scale <= 1:
+        raise ValueError(f"command_scale must be in (0, 1], got {command_scale}")
     torch.set_num_threads(1)
     t_wall = time.perf_counter()
     cfg = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
@@ -56,6 +66,9 @@ def evaluate_batched(
     cfg.contact_cone, cfg.impratio = contact_cone, impratio
     cfg.physics_dt, cfg.decimation = physics_dt, decimation
     cfg.randomization.action_noise = 0.0
+    cfg.randomization.arm_rest_fraction = ARM_MODES[arm]
+    cm = cfg.commands
+    cm.vx, cm.vy, cm.wz = (tuple(command_scale * v for v in r) for r in (cm.vx, cm.vy, cm.wz))
     env = LocomotionEnv(cfg)
     session = ort.InferenceSession(str(onnx_path), providers=["CPUExecutionProvider"])
     obs = env.get_observations()["policy"].numpy()
@@ -97,6 +110,8 @@ def evaluate_batched(
         "physics_hz": round(1.0 / physics_dt),
         "policy_hz": round(1.0 / control_dt),
         "settle_s": settle_s,
+        "arm": arm,
+        "command_scale": command_scale,
         "pushes": f"+-{cfg.randomization.push_velocity} m/s every "
         f"{cfg.randomization.push_interval_s[0]:g}-{cfg.randomization.push_interval_s[1]:g} s",
         "policy_dir": str(policy_dir),

@@ -185,6 +185,12 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument("--robots", type=int, default=256)
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--arm", choices=("random", "rest"), default="random", help="arm pose of every robot"
+    )
+    p.add_argument(
+        "--command-scale", type=float, default=1.0, help="shrink the velocity command ranges"
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval_batch)
 
@@ -202,6 +208,8 @@ def _eval_batch(args: argparse.Namespace) -> int:
             robots=args.robots,
             seconds=args.seconds,
             seed=args.seed,
+            arm=args.arm,
+            command_scale=args.command_scale,
         )
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}")

@@ -71,6 +71,9 @@ class Randomization:
     obs_noise: float = 1.0  # scale of the per-channel noise below (0 disables)
     action_noise: float = 0.05
     num_model_variants: int = 32
+    # Share of resets with the arm at its rest pose (plus +-0.1 rad): the pose the mission walks
+    # in. The rest are drawn uniformly inside the joint limits.
+    arm_rest_fraction: float = 0.25
 
 
 @dataclass

@@ -130,9 +130,11 @@ class LocomotionEnv(VecEnv):
 
     # ------------------------------------------------------------------ resets
     def _sample_arm(self, count: int) -> np.ndarray:
-        """Arm poses drawn uniformly inside the joint limits, rejecting poses that put a link
-        within 8 cm of the ground under a standing robot."""
+        """Arm poses: a share `arm_rest_fraction` near the rest pose (+-0.1 rad), the rest drawn
+        uniformly inside the joint limits, rejecting poses that put a link within 8 cm of the
+        ground under a standing robot."""
         out = np.zeros((count, 6))
+        rest = self.rng.random(count) < self.cfg.randomization.arm_rest_fraction
         d = self._scratch
         mujoco.mj_resetData(self.model, d)
         self.idx.set_standing(self.model, d, z=self.cfg.nominal_height)
@@ -142,6 +144,10 @@ class LocomotionEnv(VecEnv):
         ]
         tool = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, C.TOOL_SITE)
         for k in range(count):
+            if rest[k]:
+                noise = self.rng.uniform(-0.1, 0.1, 6)
+                out[k] = np.clip(C.ARM_REST_Q + noise, C.ARM_Q_LOWER, C.ARM_Q_UPPER)
+                continue
             for _ in range(50):
                 q = self.rng.uniform(C.ARM_Q_LOWER, C.ARM_Q_UPPER)
                 d.qpos[self.idx.arm_qpos] = q

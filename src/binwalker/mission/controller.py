@@ -38,6 +38,8 @@ from binwalker.mission.interfaces import (
     Proprio,
 )
 from binwalker.mission.planner import (
+    AccelLimits,
+    CommandSmoother,
     Footprint,
     OccupancyGrid,
     Twist,
@@ -113,6 +115,7 @@ class MissionConfig:
     fall_tilt: float = 0.9  # base tilt from vertical that counts as fallen
     fall_height: float = 0.17  # base height above ground that counts as fallen
     limits: VelocityLimits = field(default_factory=VelocityLimits)
+    accel: AccelLimits = field(default_factory=AccelLimits)  # rate limits of base commands
     # share of the policy's trained command ranges the mission uses (the policy falls more
     # near the edges of its ranges: sharp arcs started from standstill)
     limit_fraction: float = 0.7
@@ -173,6 +176,7 @@ class MissionController:
         self.gripper = C.GRIPPER_Q_CLOSED
         self.motion: ArmMotion | None = None
         self._t_act: float | None = None
+        self.smoother = CommandSmoother(self.cfg.accel)
         self._motion_error: str | None = None
         self.motion_t0 = 0.0
         self.session: GraspSession | None = None
@@ -714,6 +718,7 @@ class MissionController:
             self.goal, self.gripper = ArmGoal(np.asarray(q, float), float(h), float(p)), float(g)
         if self.state in WALK_STATES:
             twist = self._walk(pr)
+        twist = self.smoother.step(twist, dt)  # operator commands too: keys jump by 0.1
         cmd = BaseCommand(
             vx=twist.vx, vy=twist.vy, wz=twist.wz, height=self.goal.height, pitch=self.goal.pitch
         )

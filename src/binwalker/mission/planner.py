@@ -270,9 +270,51 @@ def follow_path(
     wz = float(np.clip(2.0 * e, -limits.wz, limits.wz))
     if abs(e) > 1.2:
         return Twist(0.0, 0.0, wz), False
-    # walk an arc while turning (a legged policy turns faster walking than in place)
-    vx = limits.vx * max(0.35, math.cos(e)) * min(1.0, dist_end / 0.6)
+    # Walk an arc while turning (a legged policy turns faster walking than in place). The
+    # forward speed fades out continuously toward the 1.2 rad turn-in-place threshold: a step
+    # from standing to walking each time the heading error crosses it made the base rock.
+    fade = min(1.0, (1.2 - abs(e)) / 0.5)
+    vx = limits.vx * max(0.35, math.cos(e)) * fade * min(1.0, dist_end / 0.6)
     return Twist(float(vx), 0.0, wz), False
+
+
+@dataclass(frozen=True)
+class AccelLimits:
+    """Rate limits on the base command [m/s^2, m/s^2, rad/s^2]."""
+
+    ax: float = 0.6
+    ay: float = 0.6
+    az: float = 1.2
+
+
+class CommandSmoother:
+    """Rate-limits base velocity commands, as a robot's command interface does: the learned
+    policy was trained on step commands every 5-10 s, but a planner's commands jump every tick
+    (a heading error crossing a threshold, a replanned path), and such jumps mid-stride tip it.
+    """
+
+    def __init__(self, limits: AccelLimits = AccelLimits()) -> None:
+        self.limits = limits
+        self.last = Twist()
+
+    def reset(self, twist: Twist = Twist()) -> None:
+        self.last = twist
+
+    def step(self, target: Twist, dt: float) -> Twist:
+        """Move the last command toward `target` by at most the rate limits times `dt` [s]."""
+        if not dt >= 0:
+            raise ValueError(f"dt must be >= 0 s, got {dt}")
+        lim, last = self.limits, self.last
+
+        def toward(a: float, b: float, rate: float) -> float:
+            return a + float(np.clip(b - a, -rate * dt, rate * dt))
+
+        self.last = Twist(
+            toward(last.vx, target.vx, lim.ax),
+            toward(last.vy, target.vy, lim.ay),
+            toward(last.wz, target.wz, lim.az),
+        )
+        return self.last
 
 
 def _lookahead_point(

@@ -198,6 +198,23 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     assert rel[1] == pytest.approx(-0.55, abs=0.12) and abs(rel[0]) < 0.12
 
 
+def test_a_target_remembered_from_a_while_ago_is_approached_not_dropped_at_once() -> None:
+    """A track last seen 10 s ago (over detection_lost_s, under 4x it) becomes the target:
+    the approach gets a fresh detection_lost_s to see it again instead of losing it at once."""
+    manip = FakeManipulator()
+    mission = _mission(manip)
+    world = KinematicWorld([(1.5, 0.0)], Pose2D())
+    for t in (0.0, 0.1):
+        world.t = t
+        pr = world.proprio()
+        mission.on_detections(pr, None, world.detections(pr))
+    world.t, world.yaw = 10.0, 1.2  # looking away: the item is out of view when chosen
+    _run(mission, world, manip, 60.0)
+    lost = [r for r in mission.history if r.guard == "detection_lost"]
+    assert not lost, lost
+    assert mission.tracks[0].status in (TrackStatus.LOADED, TrackStatus.UNLOADED)
+
+
 def test_without_walking_items_out_of_reach_fail_with_the_reason() -> None:
     manip = FakeManipulator()
     mission = _mission(manip, can_walk=False)

@@ -176,6 +176,7 @@ class MissionController:
         self.gripper = C.GRIPPER_Q_CLOSED
         self.motion: ArmMotion | None = None
         self._t_act: float | None = None
+        self._t_look = -math.inf  # when the current approach started looking for its target
         self.smoother = CommandSmoother(self.cfg.accel)
         self._motion_error: str | None = None
         self.motion_t0 = 0.0
@@ -278,8 +279,11 @@ class MissionController:
     # --- facts ----------------------------------------------------------------------------
     def _facts(self, pr: Proprio) -> Facts:
         cfg, st = self.cfg, self.state
+        # A target chosen from memory (seen up to 4 x detection_lost_s ago) gets a fresh
+        # detection_lost_s to be seen again from the moment the approach starts; it used to be
+        # declared lost in the tick it was chosen, three times over, and then given up.
         target_visible = self.target is not None and (
-            pr.t - self.target.last_seen <= cfg.detection_lost_s
+            pr.t - max(self.target.last_seen, self._t_look) <= cfg.detection_lost_s
         )
         motion_done = self.motion is not None and pr.t - self.motion_t0 >= self.motion.duration
         time_up = pr.t >= self.time_limit_s
@@ -547,6 +551,7 @@ class MissionController:
             self.target = self._pick_target(pr)
         assert self.target is not None
         self.target.status = TrackStatus.ACTIVE
+        self._t_look = pr.t
         if self.target.t_targeted is None:
             self.target.t_targeted = pr.t
         self._standoff = self.cfg.grasp_x

@@ -221,6 +221,14 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
             ),
             ItemTruth("c", "bottle_500ml", np.array([4.0, -1.0, 0.03])),
             ItemTruth("d", "cup", np.array([0.0, 3.0, 0.03])),
+            ItemTruth(
+                "e",
+                "can_330ml",
+                np.array([2.0, 2.0, 0.03]),
+                t_in_cabinet=70.0,
+                t_left_cabinet=90.5,
+                p_now=np.array([4.4, 0.1, 0.03]),
+            ),
         ]
 
     def track(k, p, t_targeted, attempts, failure=None):
@@ -242,10 +250,14 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
         track(0, [1.05, 0.02, 0.03], 12.0, 1),
         track(1, [2.9, 1.1, 0.03], 41.0, 2),
         track(2, [4.1, -1.0, 0.03], 60.0, 3, "missed grasp 3 times"),
+        track(3, [2.0, 2.1, 0.03], 65.0, 1),
     ]
     reps = item_reports(FakeScorer(), tracks, has_station=True)
-    assert [r.collected for r in reps] == [True, True, False, False]
-    assert [r.unloaded for r in reps] == [True, False, False, False]
+    assert [r.collected for r in reps] == [True, True, False, False, True]
+    assert [r.unloaded for r in reps] == [True, False, False, False, False]
+    assert reps[4].failure == (
+        "lost after collection: left the cabinet at t=90.5 s, rests at (4.40, 0.10, 0.03) m"
+    )
     assert reps[0].cycle_time_s == 8.0 and reps[1].cycle_time_s == 9.0
     assert reps[1].failure == "still in the cabinet"
     assert reps[2].failure == "missed grasp 3 times" and reps[2].attempts == 3

@@ -35,6 +35,8 @@ class ItemTruth:
     t_in_cabinet: float | None = None
     in_cabinet_now: bool = False
     in_station: bool = False
+    t_left_cabinet: float | None = None  # last time it left the cabinet
+    p_now: np.ndarray | None = None
 
 
 class Scorer:
@@ -65,7 +67,10 @@ class Scorer:
             )
             if inside and it.t_in_cabinet is None:
                 it.t_in_cabinet = t
+            if it.in_cabinet_now and not inside:
+                it.t_left_cabinet = t
             it.in_cabinet_now = inside
+            it.p_now = p.copy()
             it.in_station = self.station_site >= 0 and _inside_box_site(
                 self.model, data, self.station_site, p
             )
@@ -117,9 +122,7 @@ def item_reports(
         elif not collected:
             failure = best.failure or "not collected"
         elif has_station and not unloaded:
-            failure = best.failure or (
-                "still in the cabinet" if it.in_cabinet_now else "lost after collection"
-            )
+            failure = best.failure or ("still in the cabinet" if it.in_cabinet_now else _lost(it))
         out.append(
             ItemReport(
                 type=it.kind,
@@ -132,6 +135,15 @@ def item_reports(
             )
         )
     return out
+
+
+def _lost(it: ItemTruth) -> str:
+    """Where a collected item that is neither in the cabinet nor in the station went."""
+    where = ""
+    if it.p_now is not None:
+        where = f", rests at ({it.p_now[0]:.2f}, {it.p_now[1]:.2f}, {it.p_now[2]:.2f}) m"
+    when = "" if it.t_left_cabinet is None else f" at t={it.t_left_cabinet:.1f} s"
+    return f"lost after collection: left the cabinet{when}{where}"
 
 
 def as_dicts(items: list[ItemReport]) -> list[dict]:

@@ -16,6 +16,8 @@ from binwalker.perception.pose import (
     consensus_fit_axis,
     estimate_item,
     fit_axis,
+    fit_plane,
+    height_above_ground,
     largest_component,
     mask_extent,
     mask_pca,
@@ -287,3 +289,93 @@ def test_perception_update_bad_frames_give_reasons_and_tracks_persist():
     assert b[0].p_world is None and abs(float(b[0].axis_base @ fwd)) > 0.999
     with pytest.raises(ValueError, match="must match"):
         per.update(rgb, depth[:10], K, T_base_cam, 0.3)
+
+
+def _ground_scene(radius, length=0.205, yaw_deg=60.0, cam_height=0.6):
+    """Depth (480, 640) of flat ground seen by a camera cam_height [m] above it, pitched 30 deg
+    down, with a lying cylinder (radius, length [m]) resting on it 1.2 m ahead; also the
+    cylinder's visible mask and its centre (3,) in the camera frame."""
+    pitch = np.deg2rad(30.0)
+    up = -np.array([0.0, np.cos(pitch), np.sin(pitch)])
+    fwd = np.array([0.0, -np.sin(pitch), np.cos(pitch)])
+    yaw = np.deg2rad(yaw_deg)
+    axis = np.cos(yaw) * fwd + np.sin(yaw) * np.array([1.0, 0.0, 0.0])
+    v, u = np.mgrid[0:480, 0:640]
+    rays = np.stack([(u - K[0, 2]) / K[0, 0], (v - K[1, 2]) / K[1, 1], np.ones_like(u, float)], -1)
+    down_dot = rays @ up
+    ground = np.where(down_dot < -1e-6, -cam_height / np.minimum(down_dot, -1e-6), 0.0)
+    centre = np.array([0.0, 0.0, cam_height / np.sin(pitch)]) + radius * up
+    cyl, hit = _render_cylinder_depth(centre, axis, length, radius)
+    hit = hit & (cyl < ground)
+    depth = np.where(hit, cyl, ground).astype(np.float32)
+    return depth, hit, centre
+
+
+def test_fit_plane_ignores_points_off_the_plane():
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(-1, 1, (200, 2))
+    pts = np.stack([xy[:, 0], xy[:, 1], 0.5 + 0.1 * xy[:, 0]], 1)
+    pts[:30, 2] += 0.2  # a stone on the ground
+    c, n = fit_plane(pts)
+    n_true = np.array([-0.1, 0.0, 1.0]) / np.linalg.norm([-0.1, 0.0, 1.0])
+    assert abs(float(n @ n_true)) > 0.9999
+    assert abs(float((c - [0.0, 0.0, 0.5]) @ n_true)) < 1e-6
+    with pytest.raises(ValueError, match="at least 3"):
+        fit_plane(pts[:2])
+
+
+def test_height_above_ground_tells_a_lying_bottle_from_a_crushed_one():
+    depth, mask, _ = _ground_scene(0.0325)
+    assert height_above_ground(mask, depth, K) == pytest.approx(0.065, abs=0.006)
+    depth, mask, _ = _ground_scene(0.015)
+    assert height_above_ground(mask, depth, K) == pytest.approx(0.03, abs=0.005)
+    assert height_above_ground(np.zeros_like(mask), depth, K) is None
+    assert height_above_ground(mask, np.zeros_like(depth), K) is None
+
+
+def test_size_checked_class():
+    from binwalker.perception.pipeline import size_checked_class
+
+    assert size_checked_class("can", 0.2, None) == "bottle"
+    assert size_checked_class("can", 0.11, None) == "can"
+    assert size_checked_class("can", 0.0, None) == "can"  # not measured
+    assert size_checked_class("crushed_bottle", 0.19, 0.03) == "crushed_bottle"
+    assert size_checked_class("crushed_bottle", 0.19, 0.065) == "bottle"
+    assert size_checked_class("crushed_bottle", 0.11, 0.065) == "can"
+    assert size_checked_class("crushed_bottle", 0.19, None) == "crushed_bottle"
+    assert size_checked_class("bottle", 0.05, 0.01) == "bottle"
+    assert size_checked_class("cup", 0.3, 0.2) == "cup"
+    assert size_checked_class("can", 0.2, None, can_max_length=0.25) == "can"
+
+
+def test_suppress_duplicates_keeps_the_best_of_overlapping_masks():
+    from binwalker.perception.pipeline import mask_iou, suppress_duplicates
+
+    a = _rod_mask(0.0)
+    b = _rod_mask(0.0, length=116)  # nearly the same item
+    c = _rod_mask(0.0, centre=(320, 400))  # elsewhere
+    assert mask_iou(a, a) == 1.0 and mask_iou(a, c) == 0.0
+    assert mask_iou(np.zeros_like(a), np.zeros_like(a)) == 0.0
+    assert suppress_duplicates([a, b, c], [0.5, 0.9, 0.3], 0.6) == [1, 2]
+    assert suppress_duplicates([a, b, c], [0.5, 0.9, 0.3], 0.99) == [0, 1, 2]
+
+
+def test_perception_size_check_relabels_a_bottle_taken_for_a_can_or_a_crushed_bottle():
+    from binwalker.perception.pipeline import Perception
+
+    depth, mask, centre = _ground_scene(0.0325)
+    rgb = np.zeros((480, 640, 3), np.uint8)
+    for cls in ("can", "crushed_bottle", "bottle"):
+        per = Perception(_FixedSegmenter([_det(mask, cls)]))
+        (est,) = per.estimate(rgb, depth, K)
+        assert est.cls == "bottle", cls
+        assert est.length == pytest.approx(0.205, abs=0.02)
+        # and the centre stays on the item's axis
+        assert np.linalg.norm(est.p_cam - centre) < 0.008, cls
+    # A thin item is a crushed bottle, and a short can stays a can.
+    depth, mask, _ = _ground_scene(0.015)
+    per = Perception(_FixedSegmenter([_det(mask, "crushed_bottle")]))
+    assert per.estimate(rgb, depth, K)[0].cls == "crushed_bottle"
+    depth, mask, _ = _ground_scene(0.033, length=0.115)
+    per = Perception(_FixedSegmenter([_det(mask, "can")]))
+    assert per.estimate(rgb, depth, K)[0].cls == "can"

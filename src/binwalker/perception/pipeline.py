@@ -15,28 +15,90 @@ with their reason; `perception.last_timing` has segment_ms and pose_ms of the la
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from binwalker.perception.d435 import RgbdFrame, invert_transform
-from binwalker.perception.pose import PoseConfig, estimate_item
+from binwalker.perception.pose import PoseConfig, estimate_item, height_above_ground
 from binwalker.perception.segment import Segmenter
 from binwalker.perception.tracking import ItemTracker
-from binwalker.perception.types import CameraEstimate, ItemEstimate, Rejection
+from binwalker.perception.types import CameraEstimate, Detection, ItemEstimate, Rejection
 
 
 @dataclass(frozen=True)
 class PerceptionConfig:
     """min_score: detections below are ignored; max_range: farther estimates are dropped [m];
+    can_max_length: a "can" longer than this in 3D is a bottle [m]; crushed_max_height: a
+    "crushed bottle" rising higher above the ground around it is not crushed [m]
+    (`size_checked_class`);
+    duplicate_iou: estimates whose masks overlap more are one item (`suppress_duplicates`);
     alpha / gate / timeout: temporal filter (see `ItemTracker`)."""
 
     pose: PoseConfig = field(default_factory=PoseConfig)
     min_score: float = 0.4
     max_range: float = 2.5
+    can_max_length: float = 0.15
+    crushed_max_height: float = 0.05
+    duplicate_iou: float = 1.0  # 1: off (see the eval figures in docs/bench_perception.md)
     alpha: float = 0.5
     gate: float = 0.15
     timeout: float = 1.0
+
+
+def size_checked_class(
+    cls: str,
+    length: float,
+    height: float | None,
+    can_max_length: float = 0.15,
+    crushed_max_height: float = 0.05,
+) -> str:
+    """The class of an estimate after a size check on its measured 3D length along the axis
+    [m] and its height above the ground around it [m] (None or length 0: not measured).
+
+    The network confuses a bottle seen end-on or in poor light with a can, and a lying bottle
+    with a crushed one. A 330 ml can is 0.115 m long, so a "can" longer than can_max_length is
+    a bottle; a crushed 0.5 L bottle is 0.03 m thick, so a "crushed bottle" higher than
+    crushed_max_height is a bottle, or a can when it is not longer than a can."""
+    if cls == "can" and length > can_max_length:
+        return "bottle"
+    if cls == "crushed_bottle" and height is not None and height > crushed_max_height:
+        return "bottle" if length > can_max_length else "can"
+    return cls
+
+
+def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """Intersection over union of two boolean masks (H, W); 0 if both are empty."""
+    inter = int(np.count_nonzero(a & b))
+    union = int(np.count_nonzero(a | b))
+    return inter / union if union else 0.0
+
+
+def suppress_duplicates(masks: list[np.ndarray], scores: list[float], iou: float) -> list[int]:
+    """Indices (ascending) of the masks to keep: going from the highest score down, a mask
+    whose IoU with a kept one exceeds `iou` is the same item seen twice (the detector's NMS is
+    class-wise, so one item can come out as a bottle and as a can) and is dropped."""
+    kept: list[int] = []
+    boxes = []
+    for m in masks:
+        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
+        boxes.append(None if rows.size == 0 else (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1))
+    for i in sorted(range(len(masks)), key=lambda k: -scores[k]):
+        dup = False
+        for j in kept:
+            bi, bj = boxes[i], boxes[j]
+            if bi is None or bj is None:
+                continue
+            v0, v1 = min(bi[0], bj[0]), max(bi[1], bj[1])
+            u0, u1 = min(bi[2], bj[2]), max(bi[3], bj[3])
+            if min(bi[1], bj[1]) <= max(bi[0], bj[0]) or min(bi[3], bj[3]) <= max(bi[2], bj[2]):
+                continue  # boxes do not overlap
+            if mask_iou(masks[i][v0:v1, u0:u1], masks[j][v0:v1, u0:u1]) > iou:
+                dup = True
+                break
+        if not dup:
+            kept.append(i)
+    return sorted(kept)
 
 
 def transform_point(T: np.ndarray, p: np.ndarray) -> np.ndarray:
@@ -73,7 +135,7 @@ class Perception:
         t0 = time.perf_counter()
         dets = self.segmenter.segment(rgb)
         t1 = time.perf_counter()
-        ests, rej = [], []
+        ests, rej, masks = [], [], []
         for det in dets:
             if det.score < self.cfg.min_score:
                 continue
@@ -83,12 +145,39 @@ class Perception:
             elif float(np.linalg.norm(out.p_cam)) > self.cfg.max_range:
                 rej.append(Rejection(out.cls, out.score, "beyond max_range"))
             else:
+                out = self._size_check(out, det, depth, K)
                 ests.append(out)
+                masks.append(det.mask)
+        if self.cfg.duplicate_iou < 1.0 and len(ests) > 1:
+            keep = set(suppress_duplicates(masks, [e.score for e in ests], self.cfg.duplicate_iou))
+            for i, e in enumerate(ests):
+                if i not in keep:
+                    rej.append(Rejection(e.cls, e.score, "duplicate of a higher-scoring detection"))
+            ests = [e for i, e in enumerate(ests) if i in keep]
         t2 = time.perf_counter()
         self.last_rejections = rej
         self.last_camera_estimates = ests
         self.last_timing = {"segment_ms": 1e3 * (t1 - t0), "pose_ms": 1e3 * (t2 - t1)}
         return ests
+
+    def _size_check(
+        self, est: CameraEstimate, det: Detection, depth: np.ndarray, K: np.ndarray
+    ) -> CameraEstimate:
+        """`est` with its class after `size_checked_class`; re-estimated as the new class when
+        that changes how the pose is found (a crushed bottle has no cylinder fit)."""
+        height = None
+        if est.cls == "crushed_bottle":
+            height = height_above_ground(det.mask, depth, K)
+        cls = size_checked_class(
+            est.cls, est.length, height, self.cfg.can_max_length, self.cfg.crushed_max_height
+        )
+        if cls == est.cls:
+            return est
+        if est.cls == "crushed_bottle":
+            out = estimate_item(replace(det, cls=cls), depth, K, self.cfg.pose)
+            if isinstance(out, CameraEstimate):
+                return out
+        return replace(est, cls=cls)
 
     def update(
         self,

@@ -395,6 +395,71 @@ def axial_extent_centre(
     return c_line + 0.5 * (s0 + s1) * axis, float(s1 - s0)
 
 
+def fit_plane(
+    points: np.ndarray, tol: float = 0.01, iterations: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
+    """Robust plane through points (N >= 3, 3) [m]: least squares (SVD), refitted `iterations`
+    times on the points within max(tol, 2 x median distance) [m] of the previous plane.
+    Returns (a point on the plane (3,), unit normal (3,)); the normal's sign is arbitrary."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.shape[0] < 3:
+        raise ValueError(f"need at least 3 points for a plane, got {p.shape[0]}")
+    c = np.median(p, axis=0)
+    normal = np.array([0.0, 0.0, 1.0])
+    sel = np.ones(p.shape[0], bool)
+    for _ in range(iterations):
+        c = p[sel].mean(axis=0)
+        _, _, vt = np.linalg.svd(p[sel] - c, full_matrices=False)
+        normal = vt[2]
+        dist = np.abs((p - c) @ normal)
+        new = dist <= max(tol, 2.0 * float(np.median(dist)))
+        if new.sum() < 3:
+            break
+        sel = new
+    return c, normal
+
+
+def height_above_ground(
+    mask: np.ndarray,
+    depth: np.ndarray,
+    K: np.ndarray,
+    gap_px: int = 4,
+    ring_px: int = 8,
+    q: float = 95.0,
+) -> float | None:
+    """How far the item rises above the ground around it [m]: a plane (`fit_plane`) through
+    the valid-depth pixels of a ring gap_px..gap_px + ring_px outside the mask (H, W), then
+    the q-th percentile of the mask points' distances from it, on the camera's side. A
+    crushed bottle rises about 0.03 m, a lying 0.5 L bottle or a can 0.065 m. None when the
+    ring or the mask has too few valid pixels."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return None
+    H, W = mask.shape
+    pad = gap_px + ring_px + 1
+    v0, v1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, H)
+    u0, u1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, W)
+    m = np.ascontiguousarray(mask[v0:v1, u0:u1], dtype=np.uint8)
+    d = np.asarray(depth[v0:v1, u0:u1], dtype=np.float32)
+    Kc = K.copy()
+    Kc[0, 2] -= u0
+    Kc[1, 2] -= v0
+
+    def grown(r: int) -> np.ndarray:
+        k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+        return cv2.dilate(m, k).astype(bool)
+
+    ring = grown(gap_px + ring_px) & ~grown(gap_px)
+    ground = mask_points(d, ring, Kc, erode_px=0)
+    item = mask_points(d, m.astype(bool), Kc)
+    if ground.shape[0] < 30 or item.shape[0] < 10:
+        return None
+    c, normal = fit_plane(ground)
+    if float(c @ normal) > 0:
+        normal = -normal  # towards the camera (the camera is at the origin)
+    return float(np.percentile((item - c) @ normal, q))
+
+
 def touches_border(mask: np.ndarray, margin: int) -> bool:
     """True if any mask pixel is within `margin` px of the image border."""
     if margin <= 0:
@@ -451,6 +516,7 @@ def estimate_item(
     wants_axis = det.cls in AXIS_CLASSES and pca.elongation >= cfg.min_elongation
     axis = None
     n_samples = 0
+    length = 0.0
     on_axis = False  # c already on the item's axis (cylinder fit): no centre correction
     if wants_axis:
         uv = axis_sample_uv(pca, s0, s1, cfg.n_axis_samples, cfg.axis_span)
@@ -496,7 +562,7 @@ def estimate_item(
                     axis = a_fit if float(a_fit @ axis) >= 0 else -a_fit
                     c, radius, on_axis = c_fit, r_fit, True
             if cfg.extent_centre:
-                c, _ = axial_extent_centre(pts3, axis, c, radius)
+                c, length = axial_extent_centre(pts3, axis, c, radius)
     if axis is None:
         if wants_axis and n_samples < cfg.min_depth_samples and det.cls != "can":
             return Rejection(
@@ -509,4 +575,4 @@ def estimate_item(
         c = centre_correction(c, radius, axis)
     if not np.all(np.isfinite(c)) or (axis is not None and not np.all(np.isfinite(axis))):
         return Rejection(det.cls, det.score, "non-finite estimate")
-    return CameraEstimate(det.cls, det.score, c, axis, n, n_samples, radius)
+    return CameraEstimate(det.cls, det.score, c, axis, n, n_samples, radius, length)

@@ -52,6 +52,7 @@ class CameraEstimate:
     n_pixels: int
     n_depth_samples: int
     radius: float  # estimated item radius used to move the surface point to the centre [m]
+    length: float = 0.0  # extent of the mask's 3D points along the axis [m] (0: not measured)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,7 @@ unloading, honest failure), not the physics."""
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -375,3 +376,23 @@ def test_a_base_pressed_against_an_unmapped_obstacle_backs_off_and_replans() -> 
     backing = [v for v in commands if v < -0.5 * cfg.unstick_speed]
     assert len(backing) >= int((cfg.unstick_backup_s - 0.5) / 0.02)
     assert min(commands) == pytest.approx(-cfg.unstick_speed)
+
+
+def test_time_to_unload_counts_the_planned_walk_around_obstacles() -> None:
+    """The unload deadline uses the planned path to the unloading pose, not the straight line
+    (which ran missions out of time behind tables)."""
+    from binwalker.mission.behaviours import unloading_pose
+
+    station = Pose2D(4.5, 0.0, 0.0)
+    table = Obstacle("picnic_table", 2.3, 0.0, math.pi / 2)  # across the straight line
+    world = map_from_scene((table,), station, Pose2D())
+    mission = MissionController(world, FakeManipulator(), time_limit_s=300.0, can_walk=True)
+    pr = KinematicWorld([], Pose2D()).proprio()
+    pose = unloading_pose(station, mission.station_grid, mission.cfg.station_offset, (0.0, 0.0))
+    assert pose is not None
+    walk = mission._station_walk_m(pr)
+    assert walk > math.hypot(pose.x, pose.y) + 0.3
+    mission.carrying.append(object())
+    t_unload = 300.0 - walk / mission.cfg.station_speed - mission.cfg.reserve_s
+    early, late = replace(pr, t=t_unload - 1.0), replace(pr, t=t_unload + 1.0)
+    assert not mission._time_to_unload(early) and mission._time_to_unload(late)

@@ -36,10 +36,10 @@ def search_route(
     apart, points `step` apart, free cells only.
 
     The sweep starts on the row nearest `start`, level with `start`, toward the row's far end
-    (the robot walks where it already looks instead of first crossing to a far corner), sweeps the rows on the
-    side with fewer of them, then comes back for the other side. Walking along a row, the
-    forward camera (ground from ~0.6 to ~2.5 m ahead, +-27 deg) covers a band about as wide as
-    the row spacing."""
+    (the robot walks where it already looks instead of first crossing to a far corner),
+    sweeps the rows on the side with fewer of them, then comes back for the other side.
+    Walking along a row, the forward camera (ground from ~0.6 to ~2.5 m ahead, +-27 deg)
+    covers a band about as wide as the row spacing."""
     xmin, xmax, ymin, ymax = search_area(prints, bounds, start, margin)
     xs = np.arange(xmin, xmax + 1e-9, step)
     ys = np.arange(ymin, ymax + 1e-9, spacing)

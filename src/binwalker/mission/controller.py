@@ -13,6 +13,7 @@ listed in `notes`.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -176,6 +177,7 @@ class MissionController:
         self.gripper = C.GRIPPER_Q_CLOSED
         self.motion: ArmMotion | None = None
         self._t_act: float | None = None
+        self._walk_est: tuple[float, float] | None = None  # (t, metres) to the station
         self._t_look = -math.inf  # when the current approach started looking for its target
         self.smoother = CommandSmoother(self.cfg.accel)
         self._motion_error: str | None = None
@@ -386,10 +388,24 @@ class MissionController:
     def _time_to_unload(self, pr: Proprio) -> bool:
         if self.world.station is None or not self.carrying:
             return False
-        st = self.world.station
-        d = math.hypot(st.x - pr.p_world[0], st.y - pr.p_world[1])
-        need = d / self.cfg.station_speed + self.cfg.reserve_s
+        need = self._station_walk_m(pr) / self.cfg.station_speed + self.cfg.reserve_s
         return pr.t + need >= self.time_limit_s
+
+    def _station_walk_m(self, pr: Proprio) -> float:
+        """Length [m] of the planned walk to the unloading pose (re-planned every 2 s; the
+        straight line times 1.5 when no path is found). The straight line alone underestimated
+        walks around tables, and missions ran out of time before unloading."""
+        if self._walk_est is not None and pr.t - self._walk_est[0] < 2.0:
+            return self._walk_est[1]
+        st, here = self.world.station, (float(pr.p_world[0]), float(pr.p_world[1]))
+        assert st is not None
+        d = 1.5 * math.hypot(st.x - here[0], st.y - here[1])
+        pose = unloading_pose(st, self.station_grid, self.cfg.station_offset, here)
+        path = None if pose is None else astar(self.station_grid, here, (pose.x, pose.y))
+        if path is not None:
+            d = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
+        self._walk_est = (pr.t, d)
+        return d
 
     def _pick_target(self, pr: Proprio) -> Track | None:
         best, best_d = None, math.inf

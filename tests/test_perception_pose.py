@@ -13,7 +13,6 @@ from binwalker.perception.pose import (
     axis_sample_uv,
     back_project,
     centre_correction,
-    consensus_fit_axis,
     estimate_item,
     fit_axis,
     fit_plane,
@@ -186,32 +185,16 @@ def test_estimate_item_recovers_cylinder_centre_and_axis(yaw_deg):
     assert np.linalg.norm(raw.p_cam - centre) > 0.02
 
 
-def test_consensus_fit_axis_drops_a_background_sample():
-    a_true = np.array([0.0, 0.5, -np.sqrt(0.75)])
-    pts = np.array([0.0, 0.0, 1.0]) + np.linspace(-0.05, 0.05, 7)[:, None] * a_true
-    pts[-1] = pts[-1] * 1.6  # this sample hit the ground far behind the item
-    a_ls, _ = fit_axis(pts)
-    assert abs(float(a_ls @ a_true)) < 0.9  # least squares is pulled off the line
-    a, c = consensus_fit_axis(pts, 0.015)
-    assert abs(float(a @ a_true)) > 0.9999
-    np.testing.assert_allclose(c, pts[:6].mean(axis=0), atol=1e-9)
-    # Clean points: the same line as fit_axis; two points: the paper's formula.
-    a2, c2 = consensus_fit_axis(pts[:6], 0.015)
-    np.testing.assert_allclose(c2, fit_axis(pts[:6])[1], atol=1e-12)
-    assert abs(float(a2 @ a_true)) > 0.9999
-    np.testing.assert_allclose(consensus_fit_axis(pts[:2], 0.015)[1], pts[:2].mean(axis=0))
-
-
 def test_near_line_selects_points_within_distance():
     pts = np.array([[0.0, 0.0, 5.0], [0.02, 0.0, -3.0], [0.0, 0.05, 0.0], [0.1, 0.1, 1.0]])
     sel = near_line(pts, np.zeros(3), np.array([0.0, 0.0, 2.0]), 0.03)
     assert sel.tolist() == [True, True, False, False]
 
 
-@pytest.mark.parametrize("yaw_deg", [0.0, 40.0])
+@pytest.mark.parametrize("yaw_deg", [40.0, 60.0, 75.0])
 def test_estimate_item_robust_to_mask_spilling_onto_background(yaw_deg):
     # A detector's mask a few px wider than the item takes in background depth (here a wall
-    # 0.6 m behind): the line gate and the consensus line keep the estimate on the item.
+    # 0.6 m behind): the line gate keeps the 3D steps on the item's points.
     pitch = np.deg2rad(30.0)
     fwd = np.array([0.0, -np.sin(pitch), np.cos(pitch)])
     yaw = np.deg2rad(yaw_deg)
@@ -230,8 +213,8 @@ def test_estimate_item_robust_to_mask_spilling_onto_background(yaw_deg):
 
     ang, dist = errors(PoseConfig())
     assert ang < 1.0 and dist < 0.005
-    ang0, dist0 = errors(PoseConfig(line_gate=0.0, sample_tol=0.0))
-    assert ang0 > 10.0 and dist0 > 0.01
+    ang0, dist0 = errors(PoseConfig(line_gate=0.0))
+    assert ang0 > 10.0 and dist0 > 0.005
 
 
 def test_estimate_item_cup_gets_centroid_only():

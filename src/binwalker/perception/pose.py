@@ -7,8 +7,6 @@ mask --refine_mask--> largest connected component, opened and closed (OpenCV)
      --back_project--> 3D points with K: X = (u - cx) Z / fx, Y = (v - cy) Z / fy
      --fit_axis--> a = (P2 - P1) / |P2 - P1|, c = (P1 + P2) / 2 (least-squares line through
                    all sampled points; with two points it is exactly the paper's formula)
-     --consensus_fit_axis--> the same line fitted to the samples most of them agree on
-                   (a sample that hit the background behind the item drops out)
      --near_line--> the mask's 3D points farther than `line_gate` radii from that line are
                    dropped (a detector's mask bleeding over the item's edge takes in ground)
      --axial_extent_centre--> c moved to the mid-point of the mask's 3D points along the axis
@@ -59,9 +57,6 @@ class PoseConfig:
     # the 2D axis) are dropped before the 3D steps: background that a mask's edge bleeds into.
     # 0 disables the filter.
     line_gate: float = 2.5
-    # Depth samples along the 2D axis farther than this many radii from the line the most of
-    # them agree on are dropped before fitting it (`consensus_fit_axis`); 0: plain `fit_axis`.
-    sample_tol: float = 0.5
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
@@ -192,32 +187,6 @@ def line_distances(points: np.ndarray, c: np.ndarray, axis: np.ndarray) -> np.nd
     d = points - c
     s = d @ a
     return np.sqrt(np.maximum(np.einsum("ij,ij->i", d, d) - s * s, 0.0))
-
-
-def consensus_fit_axis(points: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
-    """`fit_axis` on the largest consensus set: every pair of points defines a candidate line;
-    the one with the most points within tol [m] (ties: the smaller summed distance) picks
-    the inliers, and `fit_axis` runs on them (sorted as given). A depth sample that hit the
-    background (a mask spilling over the item's edge) drops out instead of tilting the line.
-    Returns (unit direction (3,), centre (3,)) like `fit_axis`."""
-    p = np.asarray(points, dtype=np.float64)
-    n = p.shape[0]
-    if n <= 2:
-        return fit_axis(p)
-    best, best_key = None, None
-    for i in range(n - 1):
-        for j in range(i + 1, n):
-            d = p[j] - p[i]
-            if float(np.linalg.norm(d)) < 1e-9:
-                continue
-            off = line_distances(p, p[i], d)
-            inl = off <= tol
-            key = (int(inl.sum()), -float(off[inl].sum()))
-            if best_key is None or key > best_key:
-                best, best_key = inl, key
-    if best is None or best.sum() < 2:
-        return fit_axis(p)
-    return fit_axis(p[best])
 
 
 def centre_correction(
@@ -527,10 +496,7 @@ def estimate_item(
         if n_samples >= cfg.min_depth_samples:
             pts = back_project(uv[ok], np.array([zs[i] for i in ok]), K)
             try:
-                if cfg.sample_tol > 0:
-                    axis, c = consensus_fit_axis(pts, cfg.sample_tol * radius)
-                else:
-                    axis, c = fit_axis(pts)
+                axis, c = fit_axis(pts)
             except ValueError:
                 axis = None
         if axis is None and cfg.axis_method != "axis_line":

@@ -17,6 +17,7 @@ from binwalker.perception.pose import (
     fit_axis,
     fit_plane,
     height_above_ground,
+    hidden_neck_shift,
     largest_component,
     mask_extent,
     mask_pca,
@@ -169,7 +170,8 @@ def test_estimate_item_recovers_cylinder_centre_and_axis(yaw_deg):
     centre = np.array([0.0, 0.0, 1.0])  # on the optical axis
     depth, mask = _render_cylinder_depth(centre, axis, 0.205, 0.0325)
     assert down @ axis == pytest.approx(0.0, abs=1e-9)
-    est = estimate_item(_det(mask), depth, K)
+    bare = PoseConfig(neck_fraction=0.0)  # a bare cylinder: no bottle neck to look for
+    est = estimate_item(_det(mask), depth, K, bare)
     assert isinstance(est, CameraEstimate)
     err_deg = np.rad2deg(np.arccos(min(1.0, abs(float(est.axis_cam @ axis)))))
     assert err_deg < 2.0
@@ -177,7 +179,7 @@ def test_estimate_item_recovers_cylinder_centre_and_axis(yaw_deg):
     assert est.radius == pytest.approx(0.0325, rel=0.2)
     # The paper's two-point line (no cylinder fit) also finds the axis; without the centre
     # correction its centre sits on the near surface, ~r closer to the camera.
-    paper = PoseConfig(axis_method="axis_line", n_axis_samples=2)
+    paper = PoseConfig(axis_method="axis_line", n_axis_samples=2, neck_fraction=0.0)
     est2 = estimate_item(_det(mask), depth, K, paper)
     assert np.rad2deg(np.arccos(min(1.0, abs(float(est2.axis_cam @ axis))))) < 3.0
     assert np.linalg.norm(est2.p_cam - centre) < 0.01
@@ -211,9 +213,9 @@ def test_estimate_item_robust_to_mask_spilling_onto_background(yaw_deg):
         ang = np.rad2deg(np.arccos(min(1.0, abs(float(est.axis_cam @ axis)))))
         return ang, float(np.linalg.norm(est.p_cam - centre))
 
-    ang, dist = errors(PoseConfig())
+    ang, dist = errors(PoseConfig(neck_fraction=0.0))  # a bare cylinder: no neck
     assert ang < 1.0 and dist < 0.005
-    ang0, dist0 = errors(PoseConfig(line_gate=0.0))
+    ang0, dist0 = errors(PoseConfig(line_gate=0.0, neck_fraction=0.0))
     assert ang0 > 10.0 and dist0 > 0.005
 
 
@@ -253,7 +255,7 @@ class _FixedSegmenter:
 
 
 def test_perception_update_bad_frames_give_reasons_and_tracks_persist():
-    from binwalker.perception.pipeline import Perception
+    from binwalker.perception.pipeline import Perception, PerceptionConfig
 
     pitch = np.deg2rad(30.0)
     fwd = np.array([0.0, -np.sin(pitch), np.cos(pitch)])
@@ -261,7 +263,8 @@ def test_perception_update_bad_frames_give_reasons_and_tracks_persist():
     rgb = np.zeros((480, 640, 3), np.uint8)
     T_base_cam = np.eye(4)
     T_base_cam[:3, 3] = [0.3, 0.0, 0.0]
-    per = Perception(_FixedSegmenter([_det(mask)]))
+    bare = PerceptionConfig(pose=PoseConfig(neck_fraction=0.0))  # a bare cylinder: no neck
+    per = Perception(_FixedSegmenter([_det(mask)]), bare)
     for bad in (np.full_like(depth, np.nan), np.zeros_like(depth)):
         assert per.update(rgb, bad, K, T_base_cam, 0.0) == []
         assert per.last_rejections[0].reason == "no valid depth inside the mask"
@@ -362,3 +365,54 @@ def test_perception_size_check_relabels_a_bottle_taken_for_a_can_or_a_crushed_bo
     depth, mask, _ = _ground_scene(0.033, length=0.115)
     per = Perception(_FixedSegmenter([_det(mask, "can")]))
     assert per.estimate(rgb, depth, K)[0].cls == "can"
+
+
+def _cylinder_points(c, axis, radius, s0, s1, n=2000, seed=0):
+    """Points (n, 3) on the camera-facing half of a cylinder surface around c along axis."""
+    rng = np.random.default_rng(seed)
+    a = axis / np.linalg.norm(axis)
+    towards = -c / np.linalg.norm(c)
+    e1 = towards - (towards @ a) * a
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(a, e1)
+    s = rng.uniform(s0, s1, n)
+    phi = rng.uniform(-np.pi / 2, np.pi / 2, n)
+    return c + s[:, None] * a + radius * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)
+
+
+def test_hidden_neck_shift_moves_towards_the_far_end_only_without_a_visible_neck():
+    c = np.array([0.0, 0.1, 0.8])
+    pitch = np.deg2rad(30.0)
+    away = np.array([0.0, -np.sin(pitch), np.cos(pitch)])  # horizontal, away from the camera
+    r = 0.0325
+    body = _cylinder_points(c, away, r, -0.08, 0.08)
+    expected = 0.5 * 0.22 / 0.78 * 0.16  # half the neck of a bottle with this 0.16 m body
+    for a in (away, -away):  # the axis sign does not change where the centre goes
+        shift = hidden_neck_shift(body, a, c, r, 0.22)
+        np.testing.assert_allclose(shift * a, expected * away, atol=0.003)
+    # A visible neck (thinner, beyond one end of the body): the extent is already right.
+    neck = _cylinder_points(c, away, 0.42 * r, 0.08, 0.125, n=300, seed=1)
+    assert hidden_neck_shift(np.vstack([body, neck]), away, c, r, 0.22) == 0.0
+    assert hidden_neck_shift(np.vstack([body, neck]), -away, c, r, 0.22) == 0.0
+    # Seen side-on, the neck cannot hide behind the body; a fit that is not the body's.
+    side = np.array([1.0, 0.0, 0.0])
+    assert hidden_neck_shift(_cylinder_points(c, side, r, -0.08, 0.08), side, c, r, 0.22) == 0
+    assert hidden_neck_shift(body, away, c, 0.5 * r, 0.22) == 0.0
+    assert hidden_neck_shift(body, away, c, r, 0.0) == 0.0
+
+
+def test_estimate_item_applies_the_hidden_neck_shift_to_bottles_only():
+    # A bare 0.16 m body pointing away at 40 deg: as a bottle its neck must be hidden.
+    depth, mask, centre = _ground_scene(0.0325, length=0.16, yaw_deg=40.0)
+    pitch = np.deg2rad(30.0)
+    yaw = np.deg2rad(40.0)
+    away = np.cos(yaw) * np.array([0.0, -np.sin(pitch), np.cos(pitch)]) + np.sin(yaw) * np.array(
+        [1.0, 0.0, 0.0]
+    )
+    on = estimate_item(_det(mask), depth, K)
+    off = estimate_item(_det(mask), depth, K, PoseConfig(neck_fraction=0.0))
+    assert np.linalg.norm(off.p_cam - centre) < 0.008
+    moved = on.p_cam - off.p_cam
+    assert float(moved @ away) == pytest.approx(0.5 * 0.22 / 0.78 * 0.16, abs=0.004)
+    can = estimate_item(_det(mask, "can"), depth, K)
+    np.testing.assert_allclose(can.p_cam, off.p_cam, atol=1e-9)

@@ -11,6 +11,8 @@ mask --refine_mask--> largest connected component, opened and closed (OpenCV)
                    dropped (a detector's mask bleeding over the item's edge takes in ground)
      --axial_extent_centre--> c moved to the mid-point of the mask's 3D points along the axis
                    (the near end cap of a foreshortened item biases the 2D mid-length)
+     --hidden_neck_shift--> bottles whose neck is hidden behind the body (pointing away):
+                   c moved from the body's middle to the bottle's
      --centre_correction--> c lies on the item's near surface: move it by the radius r (from
                    the mask width) away from the camera, across the axis, to the item's centre
 `estimate_item` chains them and returns a `CameraEstimate` or a `Rejection` naming the reason;
@@ -57,6 +59,9 @@ class PoseConfig:
     # the 2D axis) are dropped before the 3D steps: background that a mask's edge bleeds into.
     # 0 disables the filter.
     line_gate: float = 2.5
+    # A bottle's neck as a share of its length (`hidden_neck_shift`; 0: off); 0.22 is the
+    # simulated bottles' (binwalker.world.litter: body 78 % of the length).
+    neck_fraction: float = 0.22
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
@@ -364,6 +369,46 @@ def axial_extent_centre(
     return c_line + 0.5 * (s0 + s1) * axis, float(s1 - s0)
 
 
+def hidden_neck_shift(
+    points: np.ndarray,
+    axis: np.ndarray,
+    c: np.ndarray,
+    radius: float,
+    neck_fraction: float,
+    min_view_cos: float = 0.5,
+) -> float:
+    """Shift [m] along `axis` that moves the centre of a bottle whose neck is hidden from the
+    middle of its body to the middle of the whole bottle; 0 when a neck is seen.
+
+    points (N, 3) [m]: the mask's surface points in the camera frame; axis (3,) and c (3,):
+    the fitted cylinder's axis and a point on it; radius [m]: the body's radius. Body points
+    lie about r from the axis; neck points (thinner) lie closer, beyond one end of the body.
+    Nothing is shifted when the median point does not lie within 0.8-1.2 r of the axis (the
+    fit is not the body's). When no neck is seen at either end and the axis points away from
+    the camera (|cos| of the
+    angle between axis and view ray >= min_view_cos), the neck is taken to be hidden behind
+    the body at the far end: it is neck_fraction of the bottle's length, so the centre moves
+    by neck_fraction / (1 - neck_fraction) x body length / 2 towards the far end.
+    """
+    a = axis / max(float(np.linalg.norm(axis)), 1e-12)
+    ray = c / max(float(np.linalg.norm(c)), 1e-12)
+    if abs(float(a @ ray)) < min_view_cos or not 0.0 < neck_fraction < 1.0:
+        return 0.0
+    d = points - c
+    s = d @ a
+    off = np.sqrt(np.maximum(np.einsum("ij,ij->i", d, d) - s * s, 0.0))
+    body = off > 0.7 * radius
+    if body.sum() < 30 or not 0.8 <= float(np.median(off)) / max(radius, 1e-9) <= 1.2:
+        return 0.0  # most points off the fitted surface: the fit is not the body's
+    b0, b1 = np.percentile(s[body], [1.0, 99.0])
+    thin = off < 0.6 * radius
+    beyond = (s > b1 + 0.01) | (s < b0 - 0.01)
+    if int(np.count_nonzero(thin & beyond)) >= max(5, int(0.01 * points.shape[0])):
+        return 0.0  # a neck is in view: the extent already spans the whole bottle
+    far = 1.0 if float(a @ ray) > 0 else -1.0  # +axis points away from the camera
+    return far * 0.5 * neck_fraction / (1.0 - neck_fraction) * float(b1 - b0)
+
+
 def fit_plane(
     points: np.ndarray, tol: float = 0.01, iterations: int = 3
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -529,6 +574,8 @@ def estimate_item(
                     c, radius, on_axis = c_fit, r_fit, True
             if cfg.extent_centre:
                 c, length = axial_extent_centre(pts3, axis, c, radius)
+            if on_axis and det.cls == "bottle" and cfg.neck_fraction > 0:
+                c = c + hidden_neck_shift(pts3, axis, c, radius, cfg.neck_fraction) * axis
     if axis is None:
         if wants_axis and n_samples < cfg.min_depth_samples and det.cls != "can":
             return Rejection(

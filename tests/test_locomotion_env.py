@@ -88,3 +88,16 @@ def test_diverged_robot_ends_its_episode_with_no_reward() -> None:
     assert bool(done[0]) and float(rew[0]) == 0.0
     assert not done[1:].any() and torch.isfinite(rew).all()
     assert np.abs(env.qvel[0]).max() < 10.0  # reset
+
+
+def test_turn_fraction_commands_turn_in_place() -> None:
+    cfg = _small(make_flat_cfg())
+    cfg.num_envs = 64
+    cfg.commands.standing_fraction, cfg.commands.turn_fraction = 0.0, 1.0
+    env = LocomotionEnv(cfg)
+    assert np.all(env.cmd[:, :2] == 0.0)
+    assert np.all(np.abs(env.cmd[:, 2]) >= 0.15) and np.all(np.abs(env.cmd[:, 2]) <= 0.5)
+    assert (env.cmd[:, 2] > 0).any() and (env.cmd[:, 2] < 0).any()
+    cfg.commands.turn_fraction = 0.0
+    env = LocomotionEnv(cfg)
+    assert np.count_nonzero(env.cmd[:, 0]) == 64  # uniform: translation everywhere

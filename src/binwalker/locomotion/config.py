@@ -53,6 +53,7 @@ class CommandRanges:
     height: tuple[float, float] = (-0.15, 0.05)
     pitch: tuple[float, float] = (-0.3, 0.3)
     standing_fraction: float = 0.2  # share of commands with zero velocity
+    turn_fraction: float = 0.15  # share of commands turning in place (vx = vy = 0, |wz| >= 0.15)
     pose_zero_fraction: float = 0.3  # share of commands with zero height/pitch offset
     resample_s: tuple[float, float] = (5.0, 10.0)
 

@@ -172,8 +172,16 @@ class LocomotionEnv(VecEnv):
             ],
             axis=1,
         )
-        standing = r.random(k) < c.standing_fraction
+        u = r.random(k)
+        standing = u < c.standing_fraction
         cmd[standing, :3] = 0.0
+        # turning in place: no translation, |wz| at least 0.15 rad/s (the mission turns in
+        # place near obstacles and at the station; uniform sampling rarely asks for it)
+        turning = (u >= c.standing_fraction) & (u < c.standing_fraction + c.turn_fraction)
+        cmd[turning, :2] = 0.0
+        wz_max = min(abs(c.wz[0]), abs(c.wz[1]))
+        mag = r.uniform(min(0.15, wz_max), wz_max, k)
+        cmd[turning, 2] = (np.sign(r.random(k) - 0.5) * mag)[turning]
         zero_pose = r.random(k) < c.pose_zero_fraction
         cmd[zero_pose, 3:] = 0.0
         self.cmd[ids] = cmd

@@ -244,8 +244,8 @@ def follow_path(
     """Pure-pursuit command toward `path` (world points) from `pose`; returns (twist, arrived).
 
     Far from the end the base turns toward a look-ahead point and walks forward (slowing when
-    the heading error is large, turning in place above 1.2 rad). Within 0.4 m of the end it moves
-    omnidirectionally onto the end point, then turns to `goal_yaw` (if given). Nonzero
+    the heading error is large, down to a tight arc at `min_speed.vx` above 1.2 rad). Within
+    0.4 m of the end it moves omnidirectionally onto the end point, then turns to `goal_yaw` (if given). Nonzero
     commands near the end are at least `min_speed` (a learned policy may not track tinier ones).
     """
     ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
@@ -268,14 +268,14 @@ def follow_path(
     heading = math.atan2(target[1] - pose.y, target[0] - pose.x)
     e = wrap(heading - pose.yaw)
     wz = float(np.clip(2.0 * e, -limits.wz, limits.wz))
-    if abs(e) > 1.2:
-        return Twist(0.0, 0.0, wz), False
-    # Walk an arc while turning (a legged policy turns faster walking than in place). The
-    # forward speed fades out continuously toward the 1.2 rad turn-in-place threshold: a step
-    # from standing to walking each time the heading error crosses it made the base rock.
-    fade = min(1.0, (1.2 - abs(e)) / 0.5)
+    # Walk an arc while turning: the learned policy turns at 0.24 rad/s for 0.35 walking at
+    # 0.1 m/s but at 0.03-0.11 rad/s in place (measured in the deployment model). Large heading
+    # errors get the tightest arc (min_speed.vx); the forward speed fades continuously toward
+    # it (a step from 0 to 0.14 m/s each time the heading error crossed a threshold made the
+    # base rock).
+    fade = float(np.clip((1.2 - abs(e)) / 0.5, 0.0, 1.0))
     vx = limits.vx * max(0.35, math.cos(e)) * fade * min(1.0, dist_end / 0.6)
-    return Twist(float(vx), 0.0, wz), False
+    return Twist(float(max(vx, min(min_speed.vx, limits.vx))), 0.0, wz), False
 
 
 @dataclass(frozen=True)

@@ -245,8 +245,9 @@ def follow_path(
 
     Far from the end the base turns toward a look-ahead point and walks forward (slowing when
     the heading error is large, down to a tight arc at `min_speed.vx` above 1.2 rad). Within
-    0.4 m of the end it moves omnidirectionally onto the end point, then turns to `goal_yaw` (if given). Nonzero
-    commands near the end are at least `min_speed` (a learned policy may not track tinier ones).
+    0.4 m of the end it moves omnidirectionally onto the end point, then turns to `goal_yaw`
+    (if given). Nonzero commands near the end are at least `min_speed` (a learned policy may
+    not track tinier ones).
     """
     ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
     dist_end = math.hypot(ex, ey)

@@ -396,3 +396,56 @@ def test_time_to_unload_counts_the_planned_walk_around_obstacles() -> None:
     t_unload = 300.0 - walk / mission.cfg.station_speed - mission.cfg.reserve_s
     early, late = replace(pr, t=t_unload - 1.0), replace(pr, t=t_unload + 1.0)
     assert not mission._time_to_unload(early) and mission._time_to_unload(late)
+
+
+def test_a_search_waypoint_needing_two_unsticks_is_skipped() -> None:
+    """Pressed against something unmapped on the way to a search waypoint: after
+    `skip_after_unsticks` back-offs the waypoint is given up (not after the 25 s stall)."""
+    from binwalker.mission.controller import MissionConfig
+
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    cfg = MissionConfig(unstick_s=2.0, stall_s=60.0)
+    mission = MissionController(
+        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
+    )
+    kin = KinematicWorld([], Pose2D())
+    step = kin.step
+
+    def blocked_step(vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
+        step(vx, vy, wz, dt)
+        kin.x = min(kin.x, 1.0)
+
+    kin.step = blocked_step
+    first = next(k for k, (x, _) in enumerate(mission.route) if x > 1.6)
+    _run(mission, kin, None, 15.0)
+    assert mission._visited[first], "the unreachable waypoint is still pending"
+    assert mission.unstick_count >= cfg.skip_after_unsticks
+
+
+def test_walk_to_station_retries_before_giving_up() -> None:
+    """No progress toward the unloading pose: two retries (another side of the station), then
+    the mission aborts with the reason."""
+    from binwalker.mission.controller import MissionConfig
+
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    cfg = MissionConfig(stall_s=4.0, unstick_s=100.0)
+    mission = MissionController(
+        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
+    )
+    kin = KinematicWorld([], Pose2D())
+    kin.step = lambda vx, vy, wz, dt=0.02: setattr(kin, "t", kin.t + dt)  # the base never moves
+    mission.tick(kin.proprio())
+    mission.carrying.append(object())
+    mission._enter(S.WALK_TO_STATION, kin.proprio(), "go_unload", "test")
+    goals = [mission._path_goal]
+    for _ in range(int(20.0 / 0.02)):
+        mission.tick(kin.proprio())
+        kin.step(0, 0, 0)
+        if mission._path_goal is not None and mission._path_goal != goals[-1]:
+            goals.append(mission._path_goal)
+        if mission.finished:
+            break
+    retries = [n for n in mission.notes if "retrying" in n]
+    assert len(retries) == 2 and len(goals) >= 2
+    assert mission.state == S.ABORTED and "no progress" in mission.abort_reason
+    assert 3 * cfg.stall_s <= kin.t <= 3 * cfg.stall_s + 1.0

@@ -87,6 +87,15 @@ def unloading_pose(
     """Where to stand to unload: the station's centre `offset` [m] to the robot's right (-y),
     where the cabinet's door drops the litter, on one of the station's four sides; the free
     candidate nearest `near`; None if none is free."""
+    cands = unloading_poses(station, grid, offset, near)
+    return cands[0] if cands else None
+
+
+def unloading_poses(
+    station: Pose2D, grid: OccupancyGrid, offset: float, near: tuple[float, float]
+) -> list[Pose2D]:
+    """The free unloading poses on the station's sides (see `unloading_pose`), nearest `near`
+    first."""
     cands = []
     for yaw in (
         station.yaw,
@@ -100,9 +109,7 @@ def unloading_pose(
         x, y = station.x - d * math.sin(yaw), station.y + d * math.cos(yaw)
         if grid.is_free(x, y):
             cands.append(Pose2D(x, y, wrap(yaw)))
-    if not cands:
-        return None
-    return min(cands, key=lambda p: math.hypot(p.x - near[0], p.y - near[1]))
+    return sorted(cands, key=lambda p: math.hypot(p.x - near[0], p.y - near[1]))
 
 
 def servo_to_item(

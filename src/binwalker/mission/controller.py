@@ -27,6 +27,7 @@ from binwalker.mission.behaviours import (
     search_route,
     servo_to_item,
     unloading_pose,
+    unloading_poses,
 )
 from binwalker.mission.interfaces import (
     GRASP_PHASES,
@@ -108,6 +109,7 @@ class MissionConfig:
     unstick_s: float = 6.0  # no progress for this long, far from the goal: back off and replan
     unstick_backup_s: float = 1.5  # how long to walk backwards when unsticking
     unstick_speed: float = 0.25  # [m/s]
+    skip_after_unsticks: int = 2  # a search waypoint needing this many unsticks is skipped
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
@@ -177,6 +179,8 @@ class MissionController:
         self.gripper = C.GRIPPER_Q_CLOSED
         self.motion: ArmMotion | None = None
         self._t_act: float | None = None
+        self._station_retries = 0
+        self._goal_unsticks = 0  # unstick manoeuvres since the walk goal was set
         self._walk_est: tuple[float, float] | None = None  # (t, metres) to the station
         self._t_look = -math.inf  # when the current approach started looking for its target
         self.smoother = CommandSmoother(self.cfg.accel)
@@ -351,7 +355,13 @@ class MissionController:
             if d < self._best_dist - 0.05:
                 self._best_dist, self._t_best = d, pr.t
             elif pr.t - self._t_best > self.cfg.stall_s:
-                self._block(f"no progress toward the goal for {self.cfg.stall_s:.0f} s")
+                if self.state == S.WALK_TO_STATION and self._station_retries < 2:
+                    # the only way to unload: try the next side of the station (or the same
+                    # one on a fresh plan) before giving the mission up
+                    self._station_retries += 1
+                    self._retry_station(pr)
+                else:
+                    self._block(f"no progress toward the goal for {self.cfg.stall_s:.0f} s")
 
     def _phase_index(self) -> int:
         if self.session is None or self.session.phase == "failed":
@@ -606,6 +616,7 @@ class MissionController:
     def _set_goal(self, goal: tuple[float, float, float | None] | None) -> None:
         self._path_goal = goal
         self._path = None
+        self._goal_unsticks = 0
         self._best_dist, self._t_best = math.inf, self._prev.t if self._prev else 0.0
 
     def _enter_ik(self, pr: Proprio) -> None:
@@ -675,7 +686,27 @@ class MissionController:
             return
         self.goal, self.gripper = goal, float(self.session.gripper)
 
+    def _retry_station(self, pr: Proprio) -> None:
+        here = (float(pr.p_world[0]), float(pr.p_world[1]))
+        assert self.world.station is not None
+        cands = unloading_poses(
+            self.world.station, self.station_grid, self.cfg.station_offset, here
+        )
+        if not cands:
+            self._block("no free unloading pose beside the station (map)")
+            return
+        cur = self._station_pose
+        others = [c for c in cands if cur is None or math.hypot(c.x - cur.x, c.y - cur.y) > 0.1]
+        self._station_pose = (others or cands)[0]
+        self.notes.append(
+            f"t={pr.t:.1f} s: no progress toward the station for {self.cfg.stall_s:.0f} s, "
+            f"retrying from ({self._station_pose.x:.2f}, {self._station_pose.y:.2f})"
+        )
+        p = self._station_pose
+        self._set_goal((p.x, p.y, p.yaw))
+
     def _enter_walk_to_station(self, pr: Proprio) -> None:
+        self._station_retries = 0
         pose = self.station_pose(near=(float(pr.p_world[0]), float(pr.p_world[1])))
         if pose is None:
             self._block("no free unloading pose beside the station (map)")
@@ -776,7 +807,7 @@ class MissionController:
                 self._wp = k
                 self._set_goal((wx, wy, None))
             twist = self._follow(pose, self.grid, final_tol=self.cfg.waypoint_tol)
-            if self._blocked is None:
+            if self._blocked is None and self._goal_unsticks < self.cfg.skip_after_unsticks:
                 return twist
             self._blocked = None  # waypoint unreachable or stalled: skip it
             self._visited[k] = True
@@ -844,6 +875,7 @@ class MissionController:
         if far and now - self._t_best > cfg.unstick_s and now - self._t_unstick > cfg.unstick_s:
             self._t_unstick, self._backup_until = now, now + cfg.unstick_backup_s
             self.unstick_count += 1
+            self._goal_unsticks += 1
             self._path = None
             return Twist(vx=-cfg.unstick_speed)
         if self._path is None:

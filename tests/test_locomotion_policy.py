@@ -55,5 +55,9 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
         evaluate_batched(robots=4, seconds=1.0, physics_dt=0.003)
     with pytest.raises(ValueError, match="arm must be one of"):
         evaluate_batched(robots=4, seconds=1.0, arm="folded")
-    r = evaluate_batched(robots=4, seconds=0.4, settle_s=0.2, arm="rest", command_scale=0.5)
+    r = evaluate_batched(
+        robots=4, seconds=0.4, settle_s=0.2, arm="rest", command_scale=0.5, friction=1.0
+    )
+    assert r["friction"] == [1.0, 1.0]
     assert r["arm"] == "rest" and r["command_scale"] == 0.5
+    assert set(r["turn_in_place"]) == {"samples", "wz_rmse", "rate_ratio_median"}

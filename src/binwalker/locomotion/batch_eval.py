@@ -7,7 +7,9 @@ physics step. It answers "how does this policy do under contact model X at step 
 hundreds of robot-episodes in a minute, where the deployment evaluation runs one robot.
 
 Reported: falls per robot-episode of `seconds`, and tracking RMSE over the robots standing,
-leaving out the first `settle_s` after each command change (as `eval locomotion` does).
+leaving out the first `settle_s` after each command change (as `eval locomotion` does); and,
+over the commands that turn in place (`commands.turn_fraction`), the yaw-rate RMSE and the
+median ratio of measured to commanded yaw rate.
 """
 
 from __future__ import annotations
@@ -37,10 +39,12 @@ def evaluate_batched(
     seed: int = 0,
     arm: str = "random",
     command_scale: float = 1.0,
+    friction: float | None = None,
 ) -> dict[str, Any]:
     """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation) or "rest"
     (the pose the mission walks in). `command_scale` shrinks the velocity command ranges (the
-    mission walks at 70 % of them)."""
+    mission walks at 70 % of them). `friction`: one ground friction for all robots (the
+    deployment scenes use 1.0) instead of the training range."""
     import onnxruntime as ort
     import torch
 
@@ -67,6 +71,10 @@ def evaluate_batched(
     cfg.physics_dt, cfg.decimation = physics_dt, decimation
     cfg.randomization.action_noise = 0.0
     cfg.randomization.arm_rest_fraction = ARM_MODES[arm]
+    if friction is not None:
+        if not friction > 0:
+            raise ValueError(f"friction must be > 0, got {friction}")
+        cfg.randomization.friction = (friction, friction)
     cm = cfg.commands
     cm.vx, cm.vy, cm.wz = (tuple(command_scale * v for v in r) for r in (cm.vx, cm.vy, cm.wz))
     env = LocomotionEnv(cfg)
@@ -77,6 +85,8 @@ def evaluate_batched(
     since = np.zeros(robots)
     prev_cmd = env.cmd.copy()
     errs: dict[str, list[np.ndarray]] = {k: [] for k in KEYS}
+    turn_err: list[np.ndarray] = []  # wz error while turning in place (vx = vy = 0)
+    turn_rate: list[np.ndarray] = []  # measured / commanded yaw rate, same samples
     for _ in range(n_steps):
         act = session.run(["actions"], {"obs": obs.astype(np.float32)})[0]
         out, _, done, _ = env.step(torch.from_numpy(act))
@@ -98,20 +108,32 @@ def evaluate_batched(
         }
         for k in KEYS:
             errs[k].append(e[k][ok])
+        turning = ok & (c[:, 0] == 0) & (c[:, 1] == 0) & (c[:, 2] != 0)
+        turn_err.append(e["wz"][turning])
+        turn_rate.append(info.ang_vel_b[turning, 2] / c[turning, 2])
         since[done.numpy().astype(bool)] = 0.0
     rmse = {k: float(np.sqrt(np.mean(np.concatenate(v) ** 2))) for k, v in errs.items()}
+    te, tr = np.concatenate(turn_err), np.concatenate(turn_rate)
+    turn = {
+        "samples": int(te.size),
+        "wz_rmse": float(np.sqrt(np.mean(te**2))) if te.size else None,
+        "rate_ratio_median": float(np.median(tr)) if tr.size else None,
+    }
     return {
         "robots": robots,
         "seconds": seconds,
         "falls": int(falls.sum()),
         "falls_per_robot_episode": float(falls.sum() / robots),
         "rmse": rmse,
+        "turn_in_place": turn,
+        "turn_fraction": cfg.commands.turn_fraction,
         "contact_model": f"{contact_cone}, impratio {impratio:g}",
         "physics_hz": round(1.0 / physics_dt),
         "policy_hz": round(1.0 / control_dt),
         "settle_s": settle_s,
         "arm": arm,
         "command_scale": command_scale,
+        "friction": list(cfg.randomization.friction),
         "pushes": f"+-{cfg.randomization.push_velocity} m/s every "
         f"{cfg.randomization.push_interval_s[0]:g}-{cfg.randomization.push_interval_s[1]:g} s",
         "policy_dir": str(policy_dir),

@@ -191,6 +191,9 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument(
         "--command-scale", type=float, default=1.0, help="shrink the velocity command ranges"
     )
+    p.add_argument(
+        "--friction", type=float, default=None, help="one ground friction (default: the range)"
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval_batch)
 
@@ -210,6 +213,7 @@ def _eval_batch(args: argparse.Namespace) -> int:
             seed=args.seed,
             arm=args.arm,
             command_scale=args.command_scale,
+            friction=args.friction,
         )
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}")

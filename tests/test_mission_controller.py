@@ -449,3 +449,27 @@ def test_walk_to_station_retries_before_giving_up() -> None:
     assert len(retries) == 2 and len(goals) >= 2
     assert mission.state == S.ABORTED and "no progress" in mission.abort_reason
     assert 3 * cfg.stall_s <= kin.t <= 3 * cfg.stall_s + 1.0
+
+
+def test_the_robot_arrives_at_the_unloading_pose_already_aligned() -> None:
+    """The last `station_approach_m` of the walk to the station is straight along the
+    unloading heading: within 0.35 m of the pose the heading error is already small."""
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    for start in (Pose2D(0.0, 0.0, 0.0), Pose2D(6.5, -1.5, math.pi), Pose2D(4.5, 3.0, -1.5)):
+        mission = MissionController(world, FakeManipulator(), time_limit_s=400.0, can_walk=True)
+        kin = KinematicWorld([], start)
+        mission.tick(kin.proprio())
+        mission.carrying.append(object())
+        mission._enter(S.WALK_TO_STATION, kin.proprio(), "go_unload", "test")
+        goal = mission.station_pose()
+        assert goal is not None
+        err = None
+        for _ in range(int(120.0 / 0.02)):
+            act = mission.tick(kin.proprio())
+            kin.step(act.base.vx, act.base.vy, act.base.wz)
+            if err is None and math.hypot(kin.x - goal.x, kin.y - goal.y) < 0.35:
+                err = abs((kin.yaw - goal.yaw + math.pi) % (2 * math.pi) - math.pi)
+            if mission.state != S.WALK_TO_STATION:
+                break
+        assert mission.state == S.BOX_REACHING, (start, mission.history[-2:])
+        assert err is not None and err < 0.35, (start, err)

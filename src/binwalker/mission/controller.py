@@ -49,6 +49,7 @@ from binwalker.mission.planner import (
     astar,
     build_grid,
     follow_path,
+    line_free,
     wrap,
 )
 from binwalker.mission.state_machine import TERMINAL, Facts, State, next_state
@@ -112,6 +113,7 @@ class MissionConfig:
     skip_after_unsticks: int = 2  # a search waypoint needing this many unsticks is skipped
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
+    station_approach_m: float = 0.8  # final straight walk onto the unloading pose
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
     look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
     state_timeout_s: float = 25.0  # an arm state lasting this long is stuck
@@ -879,7 +881,7 @@ class MissionController:
             self._path = None
             return Twist(vx=-cfg.unstick_speed)
         if self._path is None:
-            path = astar(grid, (pose.x, pose.y), (gx, gy))
+            path = self._plan(pose, grid, (gx, gy, gyaw))
             if path is None:
                 self._block("no path on the map")
                 return Twist()
@@ -888,6 +890,24 @@ class MissionController:
             pose, self._path, gyaw, self.cfg.limits, goal_tol=final_tol, yaw_tol=yaw_tol
         )
         return twist
+
+    def _plan(
+        self, pose: Pose2D, grid: OccupancyGrid, goal: tuple[float, float, float | None]
+    ) -> list[tuple[float, float]] | None:
+        """A* to the goal; beside the station the path ends with a straight segment of
+        `station_approach_m` along the unloading heading, so the robot arrives aligned (it
+        used to arrive nose-first against the station box and could not turn there)."""
+        gx, gy, gyaw = goal
+        d = self.cfg.station_approach_m
+        if self.state != S.WALK_TO_STATION or gyaw is None or d <= 0:
+            return astar(grid, (pose.x, pose.y), (gx, gy))
+        p0 = (gx - d * math.cos(gyaw), gy - d * math.sin(gyaw))
+        if math.hypot(pose.x - gx, pose.y - gy) > d and grid.is_free(*p0):
+            if line_free(grid, p0, (gx, gy)):
+                path = astar(grid, (pose.x, pose.y), p0)
+                if path is not None:
+                    return [*path, (gx, gy)]
+        return astar(grid, (pose.x, pose.y), (gx, gy))
 
     def _is_station(self, fp: Footprint) -> bool:
         st = self.world.station

@@ -97,8 +97,9 @@ class MissionConfig:
     min_score: float = 0.5
     track_gate_m: float = 0.3
     station_offset: float = 0.50  # station centre to base centre, along base -y
-    station_tol: float = 0.12  # [m] the station box is 0.6 m wide: 12 cm still drops inside
-    station_yaw_tol: float = 0.08
+    station_tol: float = 0.15  # [m] along the box side (the box is 0.6-0.7 m long)
+    station_cross_tol: float = 0.1  # [m] across it (the drop distance from the door)
+    station_yaw_tol: float = 0.12
     inflation: float = 0.55  # robot half-length (0.45 m) + 0.1 m for path-following error
     station_inflation: float = 0.15  # around the station (the robot must stand next to it)
     search_spacing: float = 1.6  # distance between the search route's rows
@@ -458,15 +459,21 @@ class MissionController:
         pose = self.station_pose()
         if pose is None:
             return False
-        d = math.hypot(pose.x - pr.p_world[0], pose.y - pr.p_world[1])
+        ex, ey = pr.p_world[0] - pose.x, pr.p_world[1] - pose.y
+        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
+        along, cross = abs(c * ex + s * ey), abs(-s * ex + c * ey)  # in the unloading frame
         e_yaw = abs(wrap(pose.yaw - pr.yaw))
         settled = pr.t - self._t_slow >= self.cfg.settle_s
-        if d <= self.cfg.station_tol and e_yaw <= self.cfg.station_yaw_tol and settled:
-            return True
+        cfg = self.cfg
+        # The litter drops out of the right door over the box: an error along the box side
+        # (the robot's heading) matters less than one across it (the drop distance).
+        if along <= cfg.station_tol and cross <= cfg.station_cross_tol:
+            if e_yaw <= cfg.station_yaw_tol and settled:
+                return True
         # close but the fine positioning makes no progress (a policy that does not track tiny
-        # corrections): good enough within 0.2 m and 0.15 rad, the box is 0.6 x 0.7 m
-        stuck = pr.t - self._t_best > self.cfg.station_patience_s
-        return d <= 0.2 and e_yaw <= 0.15 and stuck
+        # corrections): good enough within 0.2 m along, 0.15 m across and 0.15 rad
+        stuck = pr.t - self._t_best > cfg.station_patience_s
+        return along <= 0.2 and cross <= 0.15 and e_yaw <= 0.15 and stuck
 
     # --- state entry -----------------------------------------------------------------------
     def _record(self, pr: Proprio, new: State, guard: str, note: str) -> None:
@@ -790,7 +797,7 @@ class MissionController:
             return Twist()
         if self.state in (S.APPROACH, S.REPOSITION):
             return self._walk_approach(pr, pose)
-        return self._follow(pose, self.station_grid)
+        return self._follow(pose, self.station_grid, final_tol=0.08, yaw_tol=0.1)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk the search route in order (rows swept back and forth, facing along them so

@@ -196,7 +196,9 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     # at the station: beside it with the station on the robot's right (-y of the base)
     pr = world.proprio()
     rel = pr.world_to_base(np.array([STATION.x, STATION.y, 0.34]))
-    assert rel[1] == pytest.approx(-0.55, abs=0.12) and abs(rel[0]) < 0.12
+    cfg = mission.cfg
+    assert rel[1] == pytest.approx(-0.55, abs=cfg.station_cross_tol + 0.02)
+    assert abs(rel[0]) <= cfg.station_tol + 0.02
 
 
 def test_a_target_remembered_from_a_while_ago_is_approached_not_dropped_at_once() -> None:

@@ -20,6 +20,7 @@ from binwalker.mission.planner import (
     follow_path,
     footprints,
     line_free,
+    remaining_length,
 )
 from binwalker.world.scene import Obstacle, Pose2D
 
@@ -113,3 +114,11 @@ def test_command_smoother_limits_the_rate_and_reaches_the_target() -> None:
     assert sm.step(Twist(), 0.0) == Twist(0.4, -0.2, 0.3)  # no time, no change
     with pytest.raises(ValueError, match="dt must be"):
         sm.step(Twist(), -0.01)
+
+
+def test_remaining_length_follows_the_path() -> None:
+    path = [(0.0, 0.0), (2.0, 0.0), (2.0, 2.0)]
+    assert math.isclose(remaining_length(path, (0.0, 0.0)), 4.0)
+    assert math.isclose(remaining_length(path, (1.0, 0.3)), 0.3 + 1.0 + 2.0)
+    assert math.isclose(remaining_length(path, (2.0, 1.5)), 0.5)
+    assert math.isclose(remaining_length([(1.0, 1.0)], (0.0, 0.0)), math.sqrt(2.0))

@@ -50,6 +50,7 @@ from binwalker.mission.planner import (
     build_grid,
     follow_path,
     line_free,
+    remaining_length,
     wrap,
 )
 from binwalker.mission.state_machine import TERMINAL, Facts, State, next_state
@@ -354,7 +355,13 @@ class MissionController:
         # walking progress (stall detection)
         if self.state in WALK_STATES and self._path_goal is not None and self.operator is None:
             gx, gy, _ = self._path_goal
-            d = math.hypot(gx - pr.p_world[0], gy - pr.p_world[1])
+            here = (float(pr.p_world[0]), float(pr.p_world[1]))
+            # progress along the planned path (a path around the station first moves away)
+            d = (
+                math.dist(here, (gx, gy))
+                if self._path is None
+                else remaining_length(self._path, here)
+            )
             if d < self._best_dist - 0.05:
                 self._best_dist, self._t_best = d, pr.t
             elif pr.t - self._t_best > self.cfg.stall_s:

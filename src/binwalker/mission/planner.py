@@ -318,6 +318,26 @@ class CommandSmoother:
         return self.last
 
 
+def remaining_length(path: Sequence[tuple[float, float]], p: tuple[float, float]) -> float:
+    """Distance [m] still to walk along `path` from `p`: to the nearest point on the path,
+    then along it to its end."""
+    if len(path) == 1:
+        return math.dist(p, path[0])
+    q = np.asarray(p, float)
+    best, best_k, best_pt = math.inf, 0, np.asarray(path[0], float)
+    for k in range(len(path) - 1):
+        a, b = np.asarray(path[k], float), np.asarray(path[k + 1], float)
+        ab = b - a
+        t = float(np.clip(np.dot(q - a, ab) / max(float(np.dot(ab, ab)), 1e-12), 0.0, 1.0))
+        pt = a + t * ab
+        d = float(np.linalg.norm(q - pt))
+        if d < best:
+            best, best_k, best_pt = d, k, pt
+    rest = float(np.linalg.norm(np.asarray(path[best_k + 1], float) - best_pt))
+    rest += sum(math.dist(path[k], path[k + 1]) for k in range(best_k + 1, len(path) - 1))
+    return best + rest
+
+
 def _lookahead_point(
     pose: Pose2D, path: Sequence[tuple[float, float]], lookahead: float
 ) -> tuple[float, float]:

@@ -90,8 +90,11 @@ def _export(args: argparse.Namespace) -> int:
 
     run_dir = Path(args.run_dir)
     ckpt = Path(args.checkpoint) if args.checkpoint else latest_checkpoint(run_dir)
+    if ckpt is not None and not ckpt.is_file() and (run_dir / ckpt).is_file():
+        ckpt = run_dir / ckpt  # a bare model_<it>.pt names a checkpoint of the run
     if ckpt is None or not ckpt.is_file():
-        print(f"error: no checkpoint found (looked in {run_dir} for model_*.pt)")
+        want = args.checkpoint or "model_*.pt"
+        print(f"error: no checkpoint found (looked for {want} in {run_dir})")
         return 2
     info = export_policy(ckpt, run_dir, Path(args.out))
     print(json.dumps(info, indent=2))
@@ -149,7 +152,9 @@ def _register_more(groups: dict[str, Any]) -> None:
         "export", help="export a locomotion checkpoint to ONNX/TorchScript"
     )
     p.add_argument("--run-dir", default="runs/locomotion/flat")
-    p.add_argument("--checkpoint", default=None, help="model_<it>.pt (default: newest)")
+    p.add_argument(
+        "--checkpoint", default=None, help="model_<it>.pt in --run-dir, or a path (default: newest)"
+    )
     p.add_argument("--out", default="src/binwalker/assets/locomotion")
     p.set_defaults(func=_export)
 

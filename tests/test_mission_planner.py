@@ -88,9 +88,11 @@ def test_follower_reaches_the_goal_pose() -> None:
     assert abs((pose.yaw - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi) < 0.08
 
 
-def test_follower_turns_on_a_tight_arc_when_facing_away() -> None:
+def test_follower_turns_in_place_or_on_an_arc_when_facing_away() -> None:
     tw, arrived = follow_path(Pose2D(0, 0, math.pi), [(0, 0), (3, 0)], None)
-    assert not arrived and tw.vx == MIN_SPEED.vx and abs(tw.wz) == VelocityLimits().wz
+    assert not arrived and tw.vx == 0.0 and abs(tw.wz) == VelocityLimits().wz
+    tw, _ = follow_path(Pose2D(0, 0, math.pi), [(0, 0), (3, 0)], None, arc_speed=MIN_SPEED.vx)
+    assert tw.vx == MIN_SPEED.vx and abs(tw.wz) == VelocityLimits().wz
 
 
 def test_forward_speed_fades_out_toward_the_turn_in_place_threshold() -> None:
@@ -99,7 +101,7 @@ def test_forward_speed_fades_out_toward_the_turn_in_place_threshold() -> None:
     speeds = [
         follow_path(Pose2D(0.0, 0.0, yaw), path, None)[0].vx for yaw in np.linspace(0.0, 1.3, 131)
     ]
-    assert speeds[0] == 0.4 and speeds[-1] == MIN_SPEED.vx
+    assert speeds[0] == 0.4 and speeds[-1] == 0.0
     assert max(abs(a - b) for a, b in itertools.pairwise(speeds)) < 0.02
     assert all(a >= b for a, b in itertools.pairwise(speeds))
 

@@ -240,14 +240,15 @@ def follow_path(
     goal_tol: float = 0.08,
     yaw_tol: float = 0.08,
     min_speed: Twist = MIN_SPEED,
+    arc_speed: float = 0.0,
 ) -> tuple[Twist, bool]:
     """Pure-pursuit command toward `path` (world points) from `pose`; returns (twist, arrived).
 
     Far from the end the base turns toward a look-ahead point and walks forward (slowing when
-    the heading error is large, down to a tight arc at `min_speed.vx` above 1.2 rad). Within
-    0.4 m of the end it moves omnidirectionally onto the end point, then turns to `goal_yaw`
-    (if given). Nonzero commands near the end are at least `min_speed` (a learned policy may
-    not track tinier ones).
+    the heading error is large, turning in place above 1.2 rad, or on an arc at `arc_speed`).
+    Within 0.4 m of the end it moves omnidirectionally onto the end point, then turns to
+    `goal_yaw` (if given). Nonzero commands near the end are at least `min_speed` (a learned
+    policy may not track tinier ones).
     """
     ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
     dist_end = math.hypot(ex, ey)
@@ -269,14 +270,14 @@ def follow_path(
     heading = math.atan2(target[1] - pose.y, target[0] - pose.x)
     e = wrap(heading - pose.yaw)
     wz = float(np.clip(2.0 * e, -limits.wz, limits.wz))
-    # Walk an arc while turning: the learned policy turns at 0.24 rad/s for 0.35 walking at
-    # 0.1 m/s but at 0.03-0.11 rad/s in place (measured in the deployment model). Large heading
-    # errors get the tightest arc (min_speed.vx); the forward speed fades continuously toward
-    # it (a step from 0 to 0.14 m/s each time the heading error crossed a threshold made the
-    # base rock).
+    # Walk an arc while turning; above 1.2 rad turn in place, or on an arc at `arc_speed`
+    # (the learned policy turns faster on a 0.1 m/s arc than in place, but arcs near benches
+    # and at the station walked the robot into them: 0 by default). The forward speed fades
+    # continuously toward the threshold (a step from 0 to 0.14 m/s each time the heading error
+    # crossed it made the base rock).
     fade = float(np.clip((1.2 - abs(e)) / 0.5, 0.0, 1.0))
     vx = limits.vx * max(0.35, math.cos(e)) * fade * min(1.0, dist_end / 0.6)
-    return Twist(float(max(vx, min(min_speed.vx, limits.vx))), 0.0, wz), False
+    return Twist(float(max(vx, min(arc_speed, limits.vx))), 0.0, wz), False
 
 
 @dataclass(frozen=True)

@@ -475,3 +475,20 @@ def test_the_robot_arrives_at_the_unloading_pose_already_aligned() -> None:
                 break
         assert mission.state == S.BOX_REACHING, (start, mission.history[-2:])
         assert err is not None and err < 0.35, (start, err)
+
+
+def test_a_slow_turn_in_place_is_progress_not_a_reason_to_unstick() -> None:
+    """A base that turns in place at 0.1 rad/s toward a waypoint behind it (a half turn takes
+    ~30 s) neither backs off nor skips the waypoint."""
+    from binwalker.mission.controller import MissionConfig
+
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    cfg = MissionConfig(unstick_s=6.0)
+    mission = MissionController(
+        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
+    )
+    kin = KinematicWorld([], Pose2D(0.0, 0.0, math.pi))  # the first waypoint is behind
+    step = kin.step
+    kin.step = lambda vx, vy, wz, dt=0.02: step(vx, vy, float(np.clip(wz, -0.1, 0.1)), dt)
+    _run(mission, kin, None, 35.0)
+    assert mission.unstick_count == 0 and not mission._visited[1]

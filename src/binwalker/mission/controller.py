@@ -200,6 +200,7 @@ class MissionController:
         self._path_goal: tuple[float, float, float | None] | None = None
         self._best_dist = math.inf
         self._t_best = 0.0
+        self._yaw_best = 0.0  # heading at the last progress mark
         self._backup_until = -math.inf
         self._t_unstick = -math.inf
         self.unstick_count = 0
@@ -363,7 +364,12 @@ class MissionController:
                 else remaining_length(self._path, here)
             )
             if d < self._best_dist - 0.05:
-                self._best_dist, self._t_best = d, pr.t
+                self._best_dist, self._t_best, self._yaw_best = d, pr.t, pr.yaw
+            elif abs(wrap(pr.yaw - self._yaw_best)) > 0.2:
+                # turning in place toward the path is progress too (the policy turns in place
+                # at ~0.1 rad/s: a half turn took longer than unstick_s, and waypoints were
+                # skipped while the robot was only turning)
+                self._t_best, self._yaw_best = pr.t, pr.yaw
             elif pr.t - self._t_best > self.cfg.stall_s:
                 if self.state == S.WALK_TO_STATION and self._station_retries < 2:
                     # the only way to unload: try the next side of the station (or the same
@@ -634,6 +640,7 @@ class MissionController:
         self._path = None
         self._goal_unsticks = 0
         self._best_dist, self._t_best = math.inf, self._prev.t if self._prev else 0.0
+        self._yaw_best = self._prev.yaw if self._prev else 0.0
 
     def _enter_ik(self, pr: Proprio) -> None:
         self.session, self._session_fail = None, ""

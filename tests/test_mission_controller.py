@@ -352,9 +352,9 @@ def test_a_fall_aborts_or_waits_for_the_controller_to_stand_up() -> None:
         assert mission.state == S.SEARCH
 
 
-def test_a_base_pressed_against_an_unmapped_obstacle_backs_off_and_replans() -> None:
-    """An invisible wall at x = 1 blocks forward motion: after `unstick_s` without progress the
-    base walks backwards for `unstick_backup_s`, then follows a fresh plan."""
+def _behind_an_invisible_wall() -> tuple[MissionController, KinematicWorld, list[float]]:
+    """A mission (unstick after 2 s, stall after 60 s) whose base cannot pass x = 1 m, an
+    obstacle the map does not show; returns it, the world and the list of commanded vx."""
     from binwalker.mission.controller import MissionConfig
 
     world = map_from_scene(OBSTACLES, STATION, Pose2D())
@@ -372,6 +372,14 @@ def test_a_base_pressed_against_an_unmapped_obstacle_backs_off_and_replans() -> 
         kin.x = min(kin.x, 1.0)
 
     kin.step = blocked_step
+    return mission, kin, commands
+
+
+def test_a_base_pressed_against_an_unmapped_obstacle_backs_off_and_replans() -> None:
+    """An invisible wall at x = 1 blocks forward motion: after `unstick_s` without progress the
+    base walks backwards for `unstick_backup_s`, then follows a fresh plan."""
+    mission, kin, commands = _behind_an_invisible_wall()
+    cfg = mission.cfg
     _run(mission, kin, None, 30.0)
     assert mission.unstick_count >= 1
     # commands ramp at the smoother's rate (0.6 m/s^2: 0.4 s from 0 to -0.25 m/s)
@@ -403,21 +411,8 @@ def test_time_to_unload_counts_the_planned_walk_around_obstacles() -> None:
 def test_a_search_waypoint_needing_two_unsticks_is_skipped() -> None:
     """Pressed against something unmapped on the way to a search waypoint: after
     `skip_after_unsticks` back-offs the waypoint is given up (not after the 25 s stall)."""
-    from binwalker.mission.controller import MissionConfig
-
-    world = map_from_scene(OBSTACLES, STATION, Pose2D())
-    cfg = MissionConfig(unstick_s=2.0, stall_s=60.0)
-    mission = MissionController(
-        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
-    )
-    kin = KinematicWorld([], Pose2D())
-    step = kin.step
-
-    def blocked_step(vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
-        step(vx, vy, wz, dt)
-        kin.x = min(kin.x, 1.0)
-
-    kin.step = blocked_step
+    mission, kin, _ = _behind_an_invisible_wall()
+    cfg = mission.cfg
     first = next(k for k, (x, _) in enumerate(mission.route) if x > 1.6)
     _run(mission, kin, None, 15.0)
     assert mission._visited[first], "the unreachable waypoint is still pending"

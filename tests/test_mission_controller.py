@@ -413,9 +413,9 @@ def test_a_search_waypoint_needing_two_unsticks_is_skipped() -> None:
     `skip_after_unsticks` back-offs the waypoint is given up (not after the 25 s stall)."""
     mission, kin, _ = _behind_an_invisible_wall()
     cfg = mission.cfg
-    first = next(k for k, (x, _) in enumerate(mission.route) if x > 1.6)
+    mission.route, mission._visited = [(3.0, 0.0), (-0.5, -1.0)], [False, False]
     _run(mission, kin, None, 15.0)
-    assert mission._visited[first], "the unreachable waypoint is still pending"
+    assert mission._visited[0], "the unreachable waypoint is still pending"
     assert mission.unstick_count >= cfg.skip_after_unsticks
 
 
@@ -482,8 +482,9 @@ def test_a_slow_turn_in_place_is_progress_not_a_reason_to_unstick() -> None:
     mission = MissionController(
         world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
     )
-    kin = KinematicWorld([], Pose2D(0.0, 0.0, math.pi))  # the first waypoint is behind
+    mission.route, mission._visited = [(3.0, 0.0)], [False]
+    kin = KinematicWorld([], Pose2D(0.0, 0.0, math.pi))  # the waypoint is behind
     step = kin.step
     kin.step = lambda vx, vy, wz, dt=0.02: step(vx, vy, float(np.clip(wz, -0.1, 0.1)), dt)
     _run(mission, kin, None, 35.0)
-    assert mission.unstick_count == 0 and not mission._visited[1]
+    assert mission.unstick_count == 0 and not mission._visited[0]

@@ -33,31 +33,24 @@ def search_route(
 ) -> list[tuple[float, float]]:
     """Waypoints [m] of a boustrophedon sweep over the search area: the bounding box of the
     map's objects and the start grown by `margin` (inside `bounds` less 0.6 m), rows `spacing`
-    apart, points `step` apart, free cells only.
+    apart, points `step` apart, free cells only, starting at the corner nearest `start`.
 
-    The sweep starts on the row nearest `start`, level with `start`, toward the row's far end
-    (the robot walks where it already looks instead of first crossing to a far corner),
-    sweeps the rows on the side with fewer of them, then comes back for the other side.
-    Walking along a row, the forward camera (ground from ~0.6 to ~2.5 m ahead, +-27 deg)
-    covers a band about as wide as the row spacing."""
+    Walking along a row, the forward camera (ground from ~0.6 to ~2.5 m ahead, +-27 deg) covers
+    a band about as wide as the row spacing."""
     xmin, xmax, ymin, ymax = search_area(prints, bounds, start, margin)
     xs = np.arange(xmin, xmax + 1e-9, step)
     ys = np.arange(ymin, ymax + 1e-9, spacing)
     if len(xs) == 0 or len(ys) == 0:
         return []
-    k = int(np.argmin(np.abs(ys - start[1])))
-    below, above = list(ys[:k][::-1]), list(ys[k + 1 :])
-    rows = [ys[k]] + (below + above if len(below) <= len(above) else above + below)
+    if abs(ys[-1] - start[1]) < abs(ys[0] - start[1]):
+        ys = ys[::-1]
     if abs(xs[-1] - start[0]) < abs(xs[0] - start[0]):
         xs = xs[::-1]
-    # the first row starts level with the robot: points behind it are left to the gap visits
-    xs0 = [x for x in xs if (x - start[0]) * (xs[-1] - xs[0]) >= -step / 2] or list(xs)
-    route: list[tuple[float, float]] = []
-    forward = True
-    for r, y in enumerate(rows):
-        line = [(float(x), float(y)) for x in (xs0 if r == 0 else xs if forward else xs[::-1])]
-        route.extend(p for p in line if grid.is_free(*p))
-        forward = not forward
+    route = []
+    for r, y in enumerate(ys):
+        for x in xs if r % 2 == 0 else xs[::-1]:
+            if grid.is_free(float(x), float(y)):
+                route.append((float(x), float(y)))
     return route
 
 

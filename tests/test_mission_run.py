@@ -229,6 +229,9 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
                 t_left_cabinet=90.5,
                 p_now=np.array([4.4, 0.1, 0.03]),
             ),
+            ItemTruth(
+                "f", "can_330ml", np.array([5.0, 3.0, 0.03]), t_in_cabinet=30.0, in_cabinet_now=True
+            ),
         ]
 
     def track(k, p, t_targeted, attempts, failure=None):
@@ -251,10 +254,14 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
         track(1, [2.9, 1.1, 0.03], 41.0, 2),
         track(2, [4.1, -1.0, 0.03], 60.0, 3, "missed grasp 3 times"),
         track(3, [2.0, 2.1, 0.03], 65.0, 1),
+        track(4, [5.0, 3.05, 0.03], 99.0, 3, "missed grasp 3 times"),
     ]
     reps = item_reports(FakeScorer(), tracks, has_station=True)
-    assert [r.collected for r in reps] == [True, True, False, False, True]
-    assert [r.unloaded for r in reps] == [True, False, False, False, False]
+    assert [r.collected for r in reps] == [True, True, False, False, True, True]
+    assert [r.unloaded for r in reps] == [True, False, False, False, False, False]
+    # "f" went in at 30 s; the track matched to it was targeted at 99 s and failed: the report
+    # says where the item is and gives no (negative) cycle time
+    assert reps[5].failure == "still in the cabinet" and reps[5].cycle_time_s is None
     assert reps[4].failure == (
         "lost after collection: left the cabinet at t=90.5 s, rests at (4.40, 0.10, 0.03) m"
     )

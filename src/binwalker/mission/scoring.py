@@ -116,13 +116,17 @@ def item_reports(
         cycle = None
         if collected and best is not None and best.t_targeted is not None:
             cycle = round(it.t_in_cabinet - best.t_targeted, 3)
+            if cycle < 0:  # the matched track was targeted after the item was in: not its own
+                cycle = None
         failure = None
         if best is None:
             failure = "never detected"
         elif not collected:
             failure = best.failure or "not collected"
         elif has_station and not unloaded:
-            failure = best.failure or ("still in the cabinet" if it.in_cabinet_now else _lost(it))
+            # collected: what matters is where it is now (a track's grasp failure may belong
+            # to a later sighting of another item)
+            failure = "still in the cabinet" if it.in_cabinet_now else _lost(it)
         out.append(
             ItemReport(
                 type=it.kind,

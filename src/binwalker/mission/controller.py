@@ -13,7 +13,6 @@ listed in `notes`.
 
 from __future__ import annotations
 
-import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -429,7 +428,7 @@ class MissionController:
         pose = unloading_pose(st, self.station_grid, self.cfg.station_offset, here)
         path = None if pose is None else astar(self.station_grid, here, (pose.x, pose.y))
         if path is not None:
-            d = sum(math.dist(a, b) for a, b in itertools.pairwise(path))
+            d = remaining_length(path, here)
         self._walk_est = (pr.t, d)
         return d
 

@@ -299,9 +299,6 @@ class CommandSmoother:
         self.limits = limits
         self.last = Twist()
 
-    def reset(self, twist: Twist = Twist()) -> None:
-        self.last = twist
-
     def step(self, target: Twist, dt: float) -> Twist:
         """Move the last command toward `target` by at most the rate limits times `dt` [s]."""
         if not dt >= 0:
@@ -319,11 +316,11 @@ class CommandSmoother:
         return self.last
 
 
-def remaining_length(path: Sequence[tuple[float, float]], p: tuple[float, float]) -> float:
-    """Distance [m] still to walk along `path` from `p`: to the nearest point on the path,
-    then along it to its end."""
-    if len(path) == 1:
-        return math.dist(p, path[0])
+def _nearest_on_path(
+    path: Sequence[tuple[float, float]], p: tuple[float, float]
+) -> tuple[int, np.ndarray, float]:
+    """The path segment closest to `p` (index k: from path[k] to path[k + 1]), the closest
+    point on it and its distance [m]; `path` has at least two points."""
     q = np.asarray(p, float)
     best, best_k, best_pt = math.inf, 0, np.asarray(path[0], float)
     for k in range(len(path) - 1):
@@ -334,9 +331,18 @@ def remaining_length(path: Sequence[tuple[float, float]], p: tuple[float, float]
         d = float(np.linalg.norm(q - pt))
         if d < best:
             best, best_k, best_pt = d, k, pt
-    rest = float(np.linalg.norm(np.asarray(path[best_k + 1], float) - best_pt))
-    rest += sum(math.dist(path[k], path[k + 1]) for k in range(best_k + 1, len(path) - 1))
-    return best + rest
+    return best_k, best_pt, best
+
+
+def remaining_length(path: Sequence[tuple[float, float]], p: tuple[float, float]) -> float:
+    """Distance [m] still to walk along `path` from `p`: to the nearest point on the path,
+    then along it to its end."""
+    if len(path) == 1:
+        return math.dist(p, path[0])
+    k0, pt, d = _nearest_on_path(path, p)
+    rest = float(np.linalg.norm(np.asarray(path[k0 + 1], float) - pt))
+    rest += sum(math.dist(path[k], path[k + 1]) for k in range(k0 + 1, len(path) - 1))
+    return d + rest
 
 
 def _lookahead_point(
@@ -344,21 +350,10 @@ def _lookahead_point(
 ) -> tuple[float, float]:
     """The first path point farther than `lookahead` from the pose along the path after the
     path segment closest to the pose (interpolated), or the end point."""
-    p = np.array([pose.x, pose.y])
-    best, best_k, best_t = math.inf, 0, 0.0
-    for k in range(len(path) - 1):
-        a, b = np.array(path[k]), np.array(path[k + 1])
-        ab = b - a
-        t = float(np.clip(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12), 0.0, 1.0))
-        d = float(np.linalg.norm(a + t * ab - p))
-        if d < best:
-            best, best_k, best_t = d, k, t
     if len(path) == 1:
         return path[0]
-    a, b = np.array(path[best_k]), np.array(path[best_k + 1])
-    q = a + best_t * (b - a)
+    k, q, _ = _nearest_on_path(path, (pose.x, pose.y))
     remaining = lookahead
-    k = best_k
     while k < len(path) - 1:
         b = np.array(path[k + 1])
         seg = float(np.linalg.norm(b - q))

@@ -21,7 +21,7 @@ import numpy as np
 
 from binwalker.perception.d435 import RgbdFrame, invert_transform
 from binwalker.perception.pose import PoseConfig, estimate_item, height_above_ground
-from binwalker.perception.segment import Segmenter
+from binwalker.perception.segment import Segmenter, mask_box
 from binwalker.perception.tracking import ItemTracker
 from binwalker.perception.types import CameraEstimate, Detection, ItemEstimate, Rejection
 
@@ -40,7 +40,7 @@ class PerceptionConfig:
     max_range: float = 2.5
     can_max_length: float = 0.15
     crushed_max_height: float = 0.05
-    duplicate_iou: float = 1.0  # 1: off (see the eval figures in docs/bench_perception.md)
+    duplicate_iou: float = 1.0  # 1: off (see the perception figures in docs/benchmarks.md)
     alpha: float = 0.5
     gate: float = 0.15
     timeout: float = 1.0
@@ -79,19 +79,17 @@ def suppress_duplicates(masks: list[np.ndarray], scores: list[float], iou: float
     whose IoU with a kept one exceeds `iou` is the same item seen twice (the detector's NMS is
     class-wise, so one item can come out as a bottle and as a can) and is dropped."""
     kept: list[int] = []
-    boxes = []
-    for m in masks:
-        rows, cols = np.flatnonzero(m.any(axis=1)), np.flatnonzero(m.any(axis=0))
-        boxes.append(None if rows.size == 0 else (rows[0], rows[-1] + 1, cols[0], cols[-1] + 1))
+    # (u0, v0, u1, v1) per mask, None when empty
+    boxes = [mask_box(m).astype(int) if m.any() else None for m in masks]
     for i in sorted(range(len(masks)), key=lambda k: -scores[k]):
         dup = False
         for j in kept:
             bi, bj = boxes[i], boxes[j]
             if bi is None or bj is None:
                 continue
-            v0, v1 = min(bi[0], bj[0]), max(bi[1], bj[1])
-            u0, u1 = min(bi[2], bj[2]), max(bi[3], bj[3])
-            if min(bi[1], bj[1]) <= max(bi[0], bj[0]) or min(bi[3], bj[3]) <= max(bi[2], bj[2]):
+            u0, v0 = min(bi[0], bj[0]), min(bi[1], bj[1])
+            u1, v1 = max(bi[2], bj[2]), max(bi[3], bj[3])
+            if min(bi[3], bj[3]) <= max(bi[1], bj[1]) or min(bi[2], bj[2]) <= max(bi[0], bj[0]):
                 continue  # boxes do not overlap
             if mask_iou(masks[i][v0:v1, u0:u1], masks[j][v0:v1, u0:u1]) > iou:
                 dup = True

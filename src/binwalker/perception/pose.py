@@ -446,18 +446,11 @@ def height_above_ground(
     the q-th percentile of the mask points' distances from it, on the camera's side. A
     crushed bottle rises about 0.03 m, a lying 0.5 L bottle or a can 0.065 m. None when the
     ring or the mask has too few valid pixels."""
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    if rows.size == 0:
+    crop = crop_around_mask(mask, depth, K, gap_px + ring_px + 1)
+    if crop is None:
         return None
-    H, W = mask.shape
-    pad = gap_px + ring_px + 1
-    v0, v1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, H)
-    u0, u1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, W)
-    m = np.ascontiguousarray(mask[v0:v1, u0:u1], dtype=np.uint8)
-    d = np.asarray(depth[v0:v1, u0:u1], dtype=np.float32)
-    Kc = K.copy()
-    Kc[0, 2] -= u0
-    Kc[1, 2] -= v0
+    _, _, mc, d, Kc = crop
+    m = np.ascontiguousarray(mc, dtype=np.uint8)
 
     def grown(r: int) -> np.ndarray:
         k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
@@ -472,6 +465,25 @@ def height_above_ground(
     if float(c @ normal) > 0:
         normal = -normal  # towards the camera (the camera is at the origin)
     return float(np.percentile((item - c) @ normal, q))
+
+
+def crop_around_mask(
+    mask: np.ndarray, depth: np.ndarray, K: np.ndarray, pad: int
+) -> tuple[int, int, np.ndarray, np.ndarray, np.ndarray] | None:
+    """The mask's (H, W) bounding box grown by `pad` px and clipped to the image: its top-left
+    corner (v0, u0), the mask and the depth (float32) cropped to it, and K with the principal
+    point moved into the crop; None for an empty mask."""
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    if rows.size == 0:
+        return None
+    H, W = mask.shape
+    v0, v1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, H)
+    u0, u1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, W)
+    Kc = K.copy()
+    Kc[0, 2] -= u0
+    Kc[1, 2] -= v0
+    d = np.asarray(depth[v0:v1, u0:u1], dtype=np.float32)
+    return v0, u0, mask[v0:v1, u0:u1], d, Kc
 
 
 def touches_border(mask: np.ndarray, margin: int) -> bool:
@@ -498,19 +510,13 @@ def estimate_item(
         return Rejection(
             det.cls, det.score, f"mask shape {mask.shape} != depth shape {depth.shape}"
         )
-    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-    if rows.size == 0:
-        return Rejection(det.cls, det.score, "empty mask")
     # Work on the mask's bounding box (+ margin): cost scales with the item, not the frame.
+    crop = crop_around_mask(mask, depth, K, max(cfg.open_px, cfg.close_px) + 2)
+    if crop is None:
+        return Rejection(det.cls, det.score, "empty mask")
     H, W = mask.shape
-    pad = max(cfg.open_px, cfg.close_px) + 2
-    v0, v1 = max(int(rows[0]) - pad, 0), min(int(rows[-1]) + pad + 1, H)
-    u0, u1 = max(int(cols[0]) - pad, 0), min(int(cols[-1]) + pad + 1, W)
-    m = refine_mask(mask[v0:v1, u0:u1], cfg.open_px, cfg.close_px)
-    depth = np.asarray(depth[v0:v1, u0:u1], dtype=np.float32)
-    K = K.copy()
-    K[0, 2] -= u0
-    K[1, 2] -= v0
+    v0, u0, mask_crop, depth, K = crop
+    m = refine_mask(mask_crop, cfg.open_px, cfg.close_px)
     n = int(m.sum())
     if n < cfg.min_pixels:
         return Rejection(det.cls, det.score, f"mask too small ({n} px < {cfg.min_pixels})")

@@ -180,8 +180,7 @@ def add_cabinet(spec: mujoco.MjSpec, trunk: mujoco.MjsBody) -> mujoco.MjsBody:
     # them. Modelled as touching, the rear-right hip rubbed the door plate in every step of a
     # right turn (contact in ~2 of 3 physics steps) and the policy turned right at 0.03 rad/s
     # for 0.35 commanded (0.10 without the contact, as it turns left).
-    if any(b.name == f"{C.LEG_NAMES[0]}_hip" for b in spec.bodies):
-        for leg in C.LEG_NAMES:
-            for part in ("hip", "thigh"):
-                spec.add_exclude(bodyname1="cabinet_door_body", bodyname2=f"{leg}_{part}")
+    if spec.body(C.HIP_BODY_NAMES[0]) is not None:
+        for leg_body in (*C.HIP_BODY_NAMES, *C.THIGH_BODY_NAMES):
+            spec.add_exclude(bodyname1="cabinet_door_body", bodyname2=leg_body)
     return cab

@@ -59,6 +59,8 @@ def evaluate_batched(
         raise ValueError(f"arm must be one of {sorted(ARM_MODES)}, got {arm!r}")
     if not 0 < command_scale <= 1:
         raise ValueError(f"command_scale must be in (0, 1], got {command_scale}")
+    if friction is not None and not friction > 0:
+        raise ValueError(f"friction must be > 0, got {friction}")
     torch.set_num_threads(1)
     t_wall = time.perf_counter()
     cfg = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
@@ -72,8 +74,6 @@ def evaluate_batched(
     cfg.randomization.action_noise = 0.0
     cfg.randomization.arm_rest_fraction = ARM_MODES[arm]
     if friction is not None:
-        if not friction > 0:
-            raise ValueError(f"friction must be > 0, got {friction}")
         cfg.randomization.friction = (friction, friction)
     cm = cfg.commands
     cm.vx, cm.vy, cm.wz = (tuple(command_scale * v for v in r) for r in (cm.vx, cm.vy, cm.wz))

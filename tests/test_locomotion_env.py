@@ -9,7 +9,13 @@ import pytest
 import torch
 import yaml
 
-from binwalker.locomotion.config import make_flat_cfg, make_ppo_cfg, make_rough_cfg, to_dict
+from binwalker.locomotion.config import (
+    apply_env_overrides,
+    make_flat_cfg,
+    make_ppo_cfg,
+    make_rough_cfg,
+    to_dict,
+)
 from binwalker.locomotion.env import LocomotionEnv
 from binwalker.locomotion.observation import actor_obs_dim
 
@@ -101,3 +107,23 @@ def test_turn_fraction_commands_turn_in_place() -> None:
     cfg.commands.turn_fraction = 0.0
     env = LocomotionEnv(cfg)
     assert np.count_nonzero(env.cmd[:, 0]) == 64  # uniform: translation everywhere
+
+
+def test_env_overrides_replace_settings_and_reject_typos_and_wrong_shapes() -> None:
+    cfg = apply_env_overrides(
+        make_flat_cfg(),
+        {"randomization.friction": [0.4, 1.25], "commands.turn_fraction": 0.25, "num_envs": 64},
+    )
+    assert cfg.randomization.friction == (0.4, 1.25)
+    assert cfg.commands.turn_fraction == 0.25 and cfg.num_envs == 64
+    assert make_flat_cfg().randomization.friction != (0.4, 1.25)  # defaults untouched
+    with pytest.raises(KeyError, match="frction"):
+        apply_env_overrides(make_flat_cfg(), {"randomization.frction": [0.4, 1.0]})
+    with pytest.raises(KeyError, match="gait"):
+        apply_env_overrides(make_flat_cfg(), {"gait": 1.0})
+    with pytest.raises(ValueError, match="list of 2"):
+        apply_env_overrides(make_flat_cfg(), {"randomization.friction": 0.5})
+    with pytest.raises(ValueError, match="whole number"):
+        apply_env_overrides(make_flat_cfg(), {"num_envs": 1.5})
+    with pytest.raises(ValueError, match="true or false"):
+        apply_env_overrides(make_flat_cfg(), {"terrain.enabled": 1})

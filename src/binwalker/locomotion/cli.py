@@ -7,6 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+import yaml
+
 
 def _train(args: argparse.Namespace) -> int:
     from binwalker.locomotion.train import train
@@ -24,6 +26,7 @@ def _train(args: argparse.Namespace) -> int:
         contact_cone=args.contact_cone,
         update_threads=args.update_threads,
         init_std_scale=args.init_std_scale,
+        env_overrides=_parse_env_overrides(args.env),
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -42,6 +45,21 @@ def _parse_overrides(items: list[str]) -> dict[str, float]:
     return out
 
 
+def _parse_env_overrides(items: list[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise SystemExit(
+                f"error: --env {item!r} must be KEY=VALUE, e.g. randomization.friction=[0.4,1.25]"
+            )
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError as exc:
+            raise SystemExit(f"error: --env {item!r}: value is not YAML ({exc})") from None
+    return out
+
+
 def register(groups: dict[str, Any]) -> None:
     p = groups["train"].add_parser("locomotion", help="train the locomotion policy (PPO)")
     p.add_argument("--run-dir", default="runs/locomotion/flat", help="run folder")
@@ -57,6 +75,14 @@ def register(groups: dict[str, Any]) -> None:
         default=[],
         metavar="TERM=WEIGHT",
         help="override a reward weight of a new run (repeatable)",
+    )
+    p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override an env setting of a new run by dotted key, e.g. "
+        "commands.turn_fraction=0.25 (repeatable)",
     )
     p.add_argument(
         "--entropy-coef", type=float, default=None, help="PPO entropy coefficient of a new run"

@@ -19,6 +19,7 @@ import yaml
 
 from binwalker.locomotion.config import (
     LocomotionEnvConfig,
+    apply_env_overrides,
     from_dict,
     make_flat_cfg,
     make_ppo_cfg,
@@ -80,10 +81,13 @@ def train(
     contact_cone: str | None = None,
     update_threads: int = 2,
     init_std_scale: float | None = None,
+    env_overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
 
     reward_overrides: reward weights replacing the defaults of a new run (`--reward k=v`).
+    env_overrides: env settings of a new run by dotted key
+        (`--env randomization.friction=[0.4,1.25]`).
     """
     from rsl_rl.runners import OnPolicyRunner
 
@@ -108,6 +112,8 @@ def train(
             env_cfg.contact_cone = contact_cone
             if contact_cone == "pyramidal":
                 env_cfg.impratio = 1.0
+        if env_overrides:
+            env_cfg = apply_env_overrides(env_cfg, env_overrides)
         for key, value in (reward_overrides or {}).items():
             if key not in env_cfg.rewards:
                 raise KeyError(f"unknown reward {key!r}; expected one of {sorted(env_cfg.rewards)}")

@@ -450,9 +450,18 @@ def test_walk_to_station_retries_before_giving_up() -> None:
 
 def test_the_robot_arrives_at_the_unloading_pose_already_aligned() -> None:
     """The last `station_approach_m` of the walk to the station is straight along the
-    unloading heading: within 0.35 m of the pose the heading error is already small."""
+    unloading heading: within 0.35 m of the pose the heading error is already small. Before
+    that stretch the robot's centre keeps `station_clearance` from the box (a path cutting
+    past its corner pushed the robot's nose against the wall)."""
     world = map_from_scene(OBSTACLES, STATION, Pose2D())
-    for start in (Pose2D(0.0, 0.0, 0.0), Pose2D(6.5, -1.5, math.pi), Pose2D(4.5, 3.0, -1.5)):
+    box = next(f for f in world.footprints if abs(f.x - STATION.x) + abs(f.y - STATION.y) < 1e-9)
+    starts = (
+        Pose2D(0.0, 0.0, 0.0),
+        Pose2D(6.5, -1.5, math.pi),
+        Pose2D(4.5, 3.0, -1.5),
+        Pose2D(5.6, -0.3, math.pi / 2),  # the far side: the walk goes round the box
+    )
+    for start in starts:
         mission = MissionController(world, FakeManipulator(), time_limit_s=400.0, can_walk=True)
         kin = KinematicWorld([], start)
         mission.tick(kin.proprio())
@@ -464,7 +473,11 @@ def test_the_robot_arrives_at_the_unloading_pose_already_aligned() -> None:
         for _ in range(int(120.0 / 0.02)):
             act = mission.tick(kin.proprio())
             kin.step(act.base.vx, act.base.vy, act.base.wz)
-            if err is None and math.hypot(kin.x - goal.x, kin.y - goal.y) < 0.35:
+            to_goal = math.hypot(kin.x - goal.x, kin.y - goal.y)
+            if to_goal > mission.cfg.station_approach_m + 0.1:
+                gap = float(box.signed_distance(np.array([kin.x]), np.array([kin.y]))[0])
+                assert gap > mission.cfg.station_clearance - 0.15, (start, kin.x, kin.y, gap)
+            if err is None and to_goal < 0.35:
                 err = abs((kin.yaw - goal.yaw + math.pi) % (2 * math.pi) - math.pi)
             if mission.state != S.WALK_TO_STATION:
                 break

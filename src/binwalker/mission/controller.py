@@ -13,6 +13,7 @@ listed in `notes`.
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field
 
@@ -102,6 +103,10 @@ class MissionConfig:
     station_yaw_tol: float = 0.12
     inflation: float = 0.55  # robot half-length (0.45 m) + 0.1 m for path-following error
     station_inflation: float = 0.15  # around the station (the robot must stand next to it)
+    # the walk to the station keeps the robot's centre this far from the box (half-length
+    # 0.33 m + 0.12 m) until the final straight approach: with only `station_inflation` the
+    # path cut past the box's corner and the robot's nose pushed against its wall for 25 s
+    station_clearance: float = 0.45
     search_spacing: float = 1.6  # distance between the search route's rows
     search_margin: float = 0.8  # search area: bounding box of the map's objects grown by this
     max_gap_visits: int = 8  # after the route: viewpoints to look at areas still unseen
@@ -114,7 +119,8 @@ class MissionConfig:
     skip_after_unsticks: int = 2  # a search waypoint needing this many unsticks is skipped
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
-    station_approach_m: float = 0.8  # final straight walk onto the unloading pose
+    station_approach_m: float = 1.0  # final straight walk onto the unloading pose
+    turn_cost_m: float = 1.0  # choosing the unloading side: a radian of turning costs this much
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
     look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
     state_timeout_s: float = 25.0  # an arm state lasting this long is stuck
@@ -125,6 +131,8 @@ class MissionConfig:
     # share of the policy's trained command ranges the mission uses (the policy falls more
     # near the edges of its ranges: sharp arcs started from standstill)
     limit_fraction: float = 0.7
+    # turning in place: the whole trained yaw range (the policy turns at a fraction of it)
+    turn_limit_fraction: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -215,11 +223,15 @@ class MissionController:
         self.grid: OccupancyGrid = build_grid(prints, world.bounds, inflation=self.cfg.inflation)
         station_prints = [p for p in prints if not self._is_station(p)]
         grid = build_grid(station_prints, world.bounds, inflation=self.cfg.inflation)
+        approach = build_grid(station_prints, world.bounds, inflation=self.cfg.inflation)
         if world.station is not None:
             st = next(p for p in prints if self._is_station(p))
             near = build_grid([st], world.bounds, inflation=self.cfg.station_inflation)
             grid.occupied |= near.occupied
-        self.station_grid = grid
+            clear = build_grid([st], world.bounds, inflation=self.cfg.station_clearance)
+            approach.occupied |= clear.occupied
+        self.station_grid = grid  # where the robot may stand: beside the box
+        self.approach_grid = approach  # how it walks there: clear of the box
         self.route = search_route(
             world.footprints,
             world.bounds,
@@ -425,12 +437,38 @@ class MissionController:
         st, here = self.world.station, (float(pr.p_world[0]), float(pr.p_world[1]))
         assert st is not None
         d = 1.5 * math.hypot(st.x - here[0], st.y - here[1])
-        pose = unloading_pose(st, self.station_grid, self.cfg.station_offset, here)
-        path = None if pose is None else astar(self.station_grid, here, (pose.x, pose.y))
-        if path is not None:
-            d = remaining_length(path, here)
+        ranked = self._ranked_station_poses(Pose2D(*here, pr.yaw))
+        if ranked:
+            d = remaining_length(ranked[0][2], here)
         self._walk_est = (pr.t, d)
         return d
+
+    def _ranked_station_poses(
+        self, robot: Pose2D
+    ) -> list[tuple[float, Pose2D, list[tuple[float, float]]]]:
+        """The free unloading poses with their planned paths, cheapest first: path length plus
+        `turn_cost_m` per radian of heading change along it (from the robot's heading onto the
+        unloading heading). The nearest pose was often the one behind the box: reaching it
+        meant a U-turn beside the box, at the policy's slow in-place turn rate."""
+        assert self.world.station is not None
+        here = (robot.x, robot.y)
+        out = []
+        for pose in unloading_poses(
+            self.world.station, self.station_grid, self.cfg.station_offset, here
+        ):
+            path = self._station_path(robot, pose)
+            if path is None:
+                continue
+            turn, yaw = 0.0, robot.yaw
+            for a, b in itertools.pairwise(path):
+                if math.dist(a, b) > 1e-6:
+                    heading = math.atan2(b[1] - a[1], b[0] - a[0])
+                    turn += abs(wrap(heading - yaw))
+                    yaw = heading
+            turn += abs(wrap(pose.yaw - yaw))
+            cost = remaining_length(path, here) + self.cfg.turn_cost_m * turn
+            out.append((cost, pose, path))
+        return sorted(out, key=lambda c: c[0])
 
     def _pick_target(self, pr: Proprio) -> Track | None:
         best, best_d = None, math.inf
@@ -456,15 +494,23 @@ class MissionController:
         settled = pr.t - self._t_slow >= self.cfg.settle_s
         return lo <= p[0] <= hi and abs(p[1]) <= self.cfg.workspace_y and settled
 
-    def station_pose(self, near: tuple[float, float] | None = None) -> Pose2D | None:
-        """The unloading pose beside the station (chosen once per walk to the station)."""
+    def station_pose(self, near: Pose2D | None = None) -> Pose2D | None:
+        """The unloading pose beside the station (chosen once per walk to the station, from
+        the robot's pose `near`: the cheapest walk, see `_ranked_station_poses`)."""
         if self.world.station is None:
             return None
         if near is not None or self._station_pose is None:
-            near = near or (self.world.start.x, self.world.start.y)
-            self._station_pose = unloading_pose(
-                self.world.station, self.station_grid, self.cfg.station_offset, near
-            )
+            robot = near or self.world.start
+            ranked = self._ranked_station_poses(robot)
+            if ranked:
+                self._station_pose = ranked[0][1]
+            else:  # no path: the nearest free pose (the walk then reports it is blocked)
+                self._station_pose = unloading_pose(
+                    self.world.station,
+                    self.station_grid,
+                    self.cfg.station_offset,
+                    (robot.x, robot.y),
+                )
         return self._station_pose
 
     def _at_station(self, pr: Proprio) -> bool:
@@ -709,11 +755,8 @@ class MissionController:
         self.goal, self.gripper = goal, float(self.session.gripper)
 
     def _retry_station(self, pr: Proprio) -> None:
-        here = (float(pr.p_world[0]), float(pr.p_world[1]))
-        assert self.world.station is not None
-        cands = unloading_poses(
-            self.world.station, self.station_grid, self.cfg.station_offset, here
-        )
+        robot = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
+        cands = [pose for _, pose, _ in self._ranked_station_poses(robot)]
         if not cands:
             self._block("no free unloading pose beside the station (map)")
             return
@@ -729,7 +772,7 @@ class MissionController:
 
     def _enter_walk_to_station(self, pr: Proprio) -> None:
         self._station_retries = 0
-        pose = self.station_pose(near=(float(pr.p_world[0]), float(pr.p_world[1])))
+        pose = self.station_pose(near=Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw))
         if pose is None:
             self._block("no free unloading pose beside the station (map)")
             return
@@ -918,16 +961,25 @@ class MissionController:
         `station_approach_m` along the unloading heading, so the robot arrives aligned (it
         used to arrive nose-first against the station box and could not turn there)."""
         gx, gy, gyaw = goal
-        d = self.cfg.station_approach_m
-        if self.state != S.WALK_TO_STATION or gyaw is None or d <= 0:
+        if self.state != S.WALK_TO_STATION or gyaw is None:
             return astar(grid, (pose.x, pose.y), (gx, gy))
-        p0 = (gx - d * math.cos(gyaw), gy - d * math.sin(gyaw))
-        if math.hypot(pose.x - gx, pose.y - gy) > d and grid.is_free(*p0):
-            if line_free(grid, p0, (gx, gy)):
-                path = astar(grid, (pose.x, pose.y), p0)
+        return self._station_path(pose, Pose2D(gx, gy, gyaw))
+
+    def _station_path(self, robot: Pose2D, goal: Pose2D) -> list[tuple[float, float]] | None:
+        """Path to the unloading pose `goal`: clear of the box (`approach_grid`) up to
+        `station_approach_m` before the pose, then straight along the box side; a plain A* on
+        `station_grid` when that stretch is blocked or the robot is already on it."""
+        d = self.cfg.station_approach_m
+        grid, start = self.station_grid, (robot.x, robot.y)
+        if d > 0:
+            p0 = (goal.x - d * math.cos(goal.yaw), goal.y - d * math.sin(goal.yaw))
+            far = math.hypot(robot.x - goal.x, robot.y - goal.y) > d
+            if far and self.approach_grid.is_free(*p0) and line_free(grid, p0, (goal.x, goal.y)):
+                # a start inside the clearance first steps out to the nearest free cell
+                path = astar(self.approach_grid, start, p0)
                 if path is not None:
-                    return [*path, (gx, gy)]
-        return astar(grid, (pose.x, pose.y), (gx, gy))
+                    return [*path, (goal.x, goal.y)]
+        return astar(grid, start, (goal.x, goal.y))
 
     def _is_station(self, fp: Footprint) -> bool:
         st = self.world.station

@@ -212,6 +212,10 @@ class VelocityLimits:
     vx: float = 0.4
     vy: float = 0.2
     wz: float = 0.3
+    # turning in place (no forward speed) [rad/s]: the learned policy's yaw rate there is far
+    # below the command and not linear in it (shipped policy: 0.09 rad/s for 0.35, 0.19 for
+    # 0.5), so in-place turns may use more of the trained range than arcs do
+    wz_in_place: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -251,7 +255,9 @@ def follow_path(
     policy may not track tinier ones).
     """
     ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
-    dist_end = math.hypot(ex, ey)
+    # how far the end is *along the path*: a path that passes near its own end (round the
+    # station box, then back along its side) must not switch to the end-point mode early
+    dist_end = remaining_length(path, (pose.x, pose.y))
     c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     if dist_end < goal_tol:
         if goal_yaw is None:
@@ -259,7 +265,7 @@ def follow_path(
         e_yaw = wrap(goal_yaw - pose.yaw)
         if abs(e_yaw) < yaw_tol:
             return Twist(), True
-        return Twist(wz=at_least(1.5 * e_yaw, min_speed.wz, limits.wz)), False
+        return Twist(wz=at_least(1.5 * e_yaw, min_speed.wz, limits.wz_in_place)), False
     if dist_end < 0.4:
         bx, by = c * ex + s * ey, -s * ex + c * ey  # error in the base frame
         vx = at_least(1.2 * bx, min_speed.vx, limits.vx) if abs(bx) > goal_tol / 2 else 0.0
@@ -269,13 +275,14 @@ def follow_path(
     target = _lookahead_point(pose, path, lookahead)
     heading = math.atan2(target[1] - pose.y, target[0] - pose.x)
     e = wrap(heading - pose.yaw)
-    wz = float(np.clip(2.0 * e, -limits.wz, limits.wz))
     # Walk an arc while turning; above 1.2 rad turn in place, or on an arc at `arc_speed`
     # (the learned policy turns faster on a 0.1 m/s arc than in place, but arcs near benches
     # and at the station walked the robot into them: 0 by default). The forward speed fades
     # continuously toward the threshold (a step from 0 to 0.14 m/s each time the heading error
     # crossed it made the base rock).
     fade = float(np.clip((1.2 - abs(e)) / 0.5, 0.0, 1.0))
+    wz_max = limits.wz + (limits.wz_in_place - limits.wz) * (1.0 - fade)
+    wz = float(np.clip(2.0 * e, -wz_max, wz_max))
     vx = limits.vx * max(0.35, math.cos(e)) * fade * min(1.0, dist_end / 0.6)
     return Twist(float(max(vx, min(arc_speed, limits.vx))), 0.0, wz), False
 

@@ -152,7 +152,8 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
 
 
 def _limits_from_policy(cfg: MissionConfig, legs) -> MissionConfig:
-    """Velocity limits at `cfg.limit_fraction` of the command ranges the policy was trained on."""
+    """Velocity limits at `cfg.limit_fraction` of the command ranges the policy was trained on
+    (`cfg.turn_limit_fraction` for turning in place)."""
     from dataclasses import replace
 
     from binwalker.mission.planner import VelocityLimits
@@ -164,6 +165,7 @@ def _limits_from_policy(cfg: MissionConfig, legs) -> MissionConfig:
         vx=cfg.limit_fraction * min(abs(ranges.vx[0]), abs(ranges.vx[1])),
         vy=cfg.limit_fraction * min(abs(ranges.vy[0]), abs(ranges.vy[1])),
         wz=cfg.limit_fraction * min(abs(ranges.wz[0]), abs(ranges.wz[1])),
+        wz_in_place=cfg.turn_limit_fraction * min(abs(ranges.wz[0]), abs(ranges.wz[1])),
     )
     return replace(cfg, limits=lim)
 

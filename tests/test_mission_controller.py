@@ -197,7 +197,11 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     pr = world.proprio()
     rel = pr.world_to_base(np.array([STATION.x, STATION.y, 0.34]))
     cfg = mission.cfg
-    assert rel[1] == pytest.approx(-0.55, abs=cfg.station_cross_tol + 0.02)
+    pose = mission.station_pose()
+    assert pose is not None
+    beside = math.hypot(pose.x - STATION.x, pose.y - STATION.y)  # offset + 0.05 on a long side
+    assert beside in (pytest.approx(cfg.station_offset), pytest.approx(cfg.station_offset + 0.05))
+    assert rel[1] == pytest.approx(-beside, abs=cfg.station_cross_tol + 0.02)
     assert abs(rel[0]) <= cfg.station_tol + 0.02
 
 

@@ -97,12 +97,19 @@ class MissionConfig:
     min_hits: int = 2  # sightings before a track becomes a target
     min_score: float = 0.5
     track_gate_m: float = 0.3
-    station_offset: float = 0.50  # station centre to base centre, along base -y
+    # Station centre to base centre along base -y, for the 0.60 m side. The litter slides out
+    # of the right door and drops just past the box's near wall: with the robot standing
+    # beside the box (the unloading chain of tests/beside_station, box moved) it landed in
+    # the box for offsets 0.45 and 0.50 m, along-offsets -0.1..+0.15 m, and missed at 0.55,
+    # 0.60, 0.65, 0.70 and 0.80 m (it falls between robot and wall, or wedges under the open
+    # door). Closer than ~0.42 m the right legs touch the wall.
+    station_offset: float = 0.465
     station_tol: float = 0.15  # [m] along the box side (the box is 0.6-0.7 m long)
-    station_cross_tol: float = 0.1  # [m] across it (the drop distance from the door)
+    station_cross_tol: float = 0.045  # [m] across it: 0.42-0.51 m from the box centre
+    station_goal_tol: float = 0.04  # [m] the walk's end tolerance (inside the cross window)
     station_yaw_tol: float = 0.12
     inflation: float = 0.55  # robot half-length (0.45 m) + 0.1 m for path-following error
-    station_inflation: float = 0.15  # around the station (the robot must stand next to it)
+    station_inflation: float = 0.1  # around the station (the robot must stand next to it)
     # the walk to the station keeps the robot's centre this far from the box (half-length
     # 0.33 m + 0.12 m) until the final straight approach: with only `station_inflation` the
     # path cut past the box's corner and the robot's nose pushed against its wall for 25 s
@@ -119,8 +126,9 @@ class MissionConfig:
     skip_after_unsticks: int = 2  # a search waypoint needing this many unsticks is skipped
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
-    station_approach_m: float = 1.0  # final straight walk onto the unloading pose
+    station_approach_m: float = 1.4  # final straight walk onto the unloading pose
     turn_cost_m: float = 1.0  # choosing the unloading side: a radian of turning costs this much
+    no_straight_cost_m: float = 3.0  # and a side with no straight approach this much more
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
     look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
     state_timeout_s: float = 25.0  # an arm state lasting this long is stuck
@@ -448,15 +456,16 @@ class MissionController:
     ) -> list[tuple[float, Pose2D, list[tuple[float, float]]]]:
         """The free unloading poses with their planned paths, cheapest first: path length plus
         `turn_cost_m` per radian of heading change along it (from the robot's heading onto the
-        unloading heading). The nearest pose was often the one behind the box: reaching it
-        meant a U-turn beside the box, at the policy's slow in-place turn rate."""
+        unloading heading), plus `no_straight_cost_m` without a straight final approach. The
+        nearest pose was often the one behind the box: reaching it meant a U-turn beside the
+        box, at the policy's slow in-place turn rate."""
         assert self.world.station is not None
         here = (robot.x, robot.y)
         out = []
         for pose in unloading_poses(
             self.world.station, self.station_grid, self.cfg.station_offset, here
         ):
-            path = self._station_path(robot, pose)
+            path, straight = self._station_path(robot, pose)
             if path is None:
                 continue
             turn, yaw = 0.0, robot.yaw
@@ -467,6 +476,8 @@ class MissionController:
                     yaw = heading
             turn += abs(wrap(pose.yaw - yaw))
             cost = remaining_length(path, here) + self.cfg.turn_cost_m * turn
+            if not straight:  # it would turn on the spot beside the box, where it got stuck
+                cost += self.cfg.no_straight_cost_m
             out.append((cost, pose, path))
         return sorted(out, key=lambda c: c[0])
 
@@ -523,15 +534,16 @@ class MissionController:
         e_yaw = abs(wrap(pose.yaw - pr.yaw))
         settled = pr.t - self._t_slow >= self.cfg.settle_s
         cfg = self.cfg
-        # The litter drops out of the right door over the box: an error along the box side
-        # (the robot's heading) matters less than one across it (the drop distance).
-        if along <= cfg.station_tol and cross <= cfg.station_cross_tol:
-            if e_yaw <= cfg.station_yaw_tol and settled:
-                return True
-        # close but the fine positioning makes no progress (a policy that does not track tiny
-        # corrections): good enough within 0.2 m along, 0.15 m across and 0.15 rad
+        # The litter drops out of the right door just past the box wall: an error along the
+        # box side (the robot's heading) matters less than one across it.
+        if cross > cfg.station_cross_tol:
+            return False
+        if along <= cfg.station_tol and e_yaw <= cfg.station_yaw_tol and settled:
+            return True
+        # close but the fine positioning along the box makes no progress (a policy that does
+        # not track tiny corrections): good enough within 0.2 m along and 0.15 rad
         stuck = pr.t - self._t_best > cfg.station_patience_s
-        return along <= 0.2 and cross <= 0.15 and e_yaw <= 0.15 and stuck
+        return along <= 0.2 and e_yaw <= 0.15 and stuck
 
     # --- state entry -----------------------------------------------------------------------
     def _record(self, pr: Proprio, new: State, guard: str, note: str) -> None:
@@ -853,7 +865,8 @@ class MissionController:
             return Twist()
         if self.state in (S.APPROACH, S.REPOSITION):
             return self._walk_approach(pr, pose)
-        return self._follow(pose, self.station_grid, final_tol=0.08, yaw_tol=0.1)
+        tol = self.cfg.station_goal_tol
+        return self._follow(pose, self.station_grid, final_tol=tol, yaw_tol=0.1)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk the search route in order (rows swept back and forth, facing along them so
@@ -963,23 +976,32 @@ class MissionController:
         gx, gy, gyaw = goal
         if self.state != S.WALK_TO_STATION or gyaw is None:
             return astar(grid, (pose.x, pose.y), (gx, gy))
-        return self._station_path(pose, Pose2D(gx, gy, gyaw))
+        return self._station_path(pose, Pose2D(gx, gy, gyaw))[0]
 
-    def _station_path(self, robot: Pose2D, goal: Pose2D) -> list[tuple[float, float]] | None:
-        """Path to the unloading pose `goal`: clear of the box (`approach_grid`) up to
-        `station_approach_m` before the pose, then straight along the box side; a plain A* on
-        `station_grid` when that stretch is blocked or the robot is already on it."""
-        d = self.cfg.station_approach_m
+    def _station_path(
+        self, robot: Pose2D, goal: Pose2D
+    ) -> tuple[list[tuple[float, float]] | None, bool]:
+        """Path to the unloading pose `goal` and whether it ends straight along the box side:
+        clear of the box (`approach_grid`) up to `station_approach_m` before the pose (or 70 %
+        or 40 % of it where that point is blocked), then straight to the pose. A plain A* on
+        `station_grid` when the robot is already on that stretch or none is free."""
+        d_max = self.cfg.station_approach_m
         grid, start = self.station_grid, (robot.x, robot.y)
-        if d > 0:
-            p0 = (goal.x - d * math.cos(goal.yaw), goal.y - d * math.sin(goal.yaw))
-            far = math.hypot(robot.x - goal.x, robot.y - goal.y) > d
-            if far and self.approach_grid.is_free(*p0) and line_free(grid, p0, (goal.x, goal.y)):
+        c, s = math.cos(goal.yaw), math.sin(goal.yaw)
+        ex, ey = robot.x - goal.x, robot.y - goal.y
+        along, cross = c * ex + s * ey, -s * ex + c * ey
+        # already on the stretch (near the line, heading along it): walk it
+        on_line = -d_max <= along <= 0.05 and abs(cross) < 0.15
+        if d_max > 0 and on_line and abs(wrap(robot.yaw - goal.yaw)) < 0.5:
+            return astar(grid, start, (goal.x, goal.y)), True
+        for d in (d_max, 0.7 * d_max, 0.4 * d_max) if d_max > 0 else ():
+            p0 = (goal.x - d * c, goal.y - d * s)
+            if self.approach_grid.is_free(*p0) and line_free(grid, p0, (goal.x, goal.y)):
                 # a start inside the clearance first steps out to the nearest free cell
                 path = astar(self.approach_grid, start, p0)
                 if path is not None:
-                    return [*path, (goal.x, goal.y)]
-        return astar(grid, start, (goal.x, goal.y))
+                    return [*path, (goal.x, goal.y)], True
+        return astar(grid, start, (goal.x, goal.y)), False
 
     def _is_station(self, fp: Footprint) -> bool:
         st = self.world.station

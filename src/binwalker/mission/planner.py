@@ -283,7 +283,10 @@ def follow_path(
     fade = float(np.clip((1.2 - abs(e)) / 0.5, 0.0, 1.0))
     wz_max = limits.wz + (limits.wz_in_place - limits.wz) * (1.0 - fade)
     wz = float(np.clip(2.0 * e, -wz_max, wz_max))
-    vx = limits.vx * max(0.35, math.cos(e)) * fade * min(1.0, dist_end / 0.6)
+    # Slower the larger the heading error: the policy's yaw rate lags its command (about half
+    # of it on a walk), and at full speed a 0.4 rad correction swept the robot 0.2 m past the
+    # path (into the station box's corner).
+    vx = limits.vx * max(0.25, 1.0 - abs(e) / 0.8) * fade * min(1.0, dist_end / 0.6)
     return Twist(float(max(vx, min(arc_speed, limits.vx))), 0.0, wz), False
 
 

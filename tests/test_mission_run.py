@@ -78,6 +78,17 @@ def test_cli_run_rejects_a_bad_scenario(tmp_path, capsys) -> None:
 def test_cli_benchmark_rejects_an_unknown_suite(capsys) -> None:
     assert main(["benchmark", "--suite", "easy"]) == 2
     assert "picnic" in capsys.readouterr().err
+    assert main(["benchmark", "--suite", "picnic", "--jobs", "0"]) == 2
+    assert "--jobs" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_benchmark_in_two_processes_reports_every_scenario_in_order() -> None:
+    from binwalker.mission.cli import benchmark
+
+    out = benchmark(["reach"], limit=2, progress=False, segmenter="gt", jobs=2)["reach"]
+    assert [r["scenario"] for r in out["runs"]] == ["reach_00", "reach_01"]
+    assert out["scenarios"] == 2 and out["items"] == sum(r["total"] for r in out["runs"])
 
 
 @pytest.mark.slow

@@ -100,17 +100,41 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_one(job: tuple[Any, str, str | None]) -> dict[str, Any]:
+    """One benchmark scenario (a top-level function: it runs in worker processes too)."""
+    from binwalker.mission.run import RunOptions, run_scenario
+
+    sc, segmenter, policy_dir = job
+    return run_scenario(sc, RunOptions(segmenter=segmenter, policy_dir=policy_dir))
+
+
+def _reports(jobs: list[tuple[Any, str, str | None]], n_jobs: int):
+    """Scenario reports in order, from `n_jobs` worker processes (1: in this process)."""
+    if n_jobs <= 1:
+        for job in jobs:
+            yield _run_one(job)
+        return
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = multiprocessing.get_context("spawn")  # no forked MuJoCo / onnxruntime state
+    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as pool:
+        yield from pool.map(_run_one, jobs)
+
+
 def benchmark(
     suite_names: list[str],
     limit: int | None = None,
     progress: bool = True,
     segmenter: str = "auto",
     policy_dir: str | None = None,
+    jobs: int = 1,
 ) -> dict[str, Any]:
     """Run the shipped suites; per suite: items_success_rate (collected and unloaded),
-    cycle_time_s_mean, scenarios, plus totals and one row per scenario."""
+    cycle_time_s_mean, scenarios, plus totals and one row per scenario. `jobs` scenarios run
+    at a time, each in its own process (simulated time is unaffected; wall times per
+    scenario grow when the processes share cores)."""
     from binwalker.mission import scenario as scn
-    from binwalker.mission.run import RunOptions, run_scenario
 
     out: dict[str, Any] = {}
     for name in suite_names:
@@ -118,8 +142,8 @@ def benchmark(
         rows, success, total, cycles, falls, wall, sim = [], 0, 0, [], 0, 0.0, 0.0
         collected = 0
         notes: set[str] = set()
-        for sc in scenarios:
-            rep = run_scenario(sc, RunOptions(segmenter=segmenter, policy_dir=policy_dir))
+        reports = _reports([(sc, segmenter, policy_dir) for sc in scenarios], jobs)
+        for sc, rep in zip(scenarios, reports, strict=True):
             success += rep["success"]
             collected += rep["collected"]
             total += rep["total"]
@@ -176,8 +200,16 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     if args.limit is not None and args.limit <= 0:
         print("error: --limit must be a positive number of scenarios", file=sys.stderr)
         return 2
+    if args.jobs <= 0:
+        print("error: --jobs must be a positive number of processes", file=sys.stderr)
+        return 2
     result = benchmark(
-        names, args.limit, progress=True, segmenter=args.segmenter, policy_dir=args.policy
+        names,
+        args.limit,
+        progress=True,
+        segmenter=args.segmenter,
+        policy_dir=args.policy,
+        jobs=args.jobs,
     )
     if args.json:
         print(json.dumps(result, indent=2))
@@ -260,6 +292,7 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--json", action="store_true")
     p.add_argument("--suite", default=None, help=f"one of {list(SUITES)} (default: all)")
     p.add_argument("--limit", type=int, default=None, help="only the first N scenarios")
+    p.add_argument("--jobs", type=int, default=1, help="scenarios run at a time, one process each")
     p.add_argument("--segmenter", default="auto", help="perception segmenter: auto|yolo|gt")
     p.add_argument(
         "--policy",

@@ -98,15 +98,15 @@ class MissionConfig:
     min_score: float = 0.5
     track_gate_m: float = 0.3
     # Station centre to base centre along base -y, for the 0.60 m side. The litter slides out
-    # of the right door and drops just past the box's near wall: with the robot standing
-    # beside the box (the unloading chain of tests/beside_station, box moved) it landed in
-    # the box for offsets 0.45 and 0.50 m, along-offsets -0.1..+0.15 m, and missed at 0.55,
-    # 0.60, 0.65, 0.70 and 0.80 m (it falls between robot and wall, or wedges under the open
-    # door). Closer than ~0.42 m the right legs touch the wall.
-    station_offset: float = 0.465
+    # of the right door and drops just past the box's near wall. With the robot standing
+    # beside the box (the unloading chain of tests/beside_station, box moved) the bottle
+    # landed in the box for offsets 0.45-0.52 m and along-offsets -0.1..+0.15 m, and was
+    # thrown out from 0.53 m (wedged between the opening door and the wall). Closer than
+    # 0.49 m the right feet (0.17 m from the centre line) touch the 0.20 m wall clearance.
+    station_offset: float = 0.50
     station_tol: float = 0.15  # [m] along the box side (the box is 0.6-0.7 m long)
-    station_cross_tol: float = 0.045  # [m] across it: 0.42-0.51 m from the box centre
-    station_goal_tol: float = 0.04  # [m] the walk's end tolerance (inside the cross window)
+    station_cross_tol: float = 0.02  # [m] across it: 0.48-0.52 m from the box centre
+    station_goal_tol: float = 0.02  # [m] the walk's end tolerance (inside the cross window)
     station_yaw_tol: float = 0.12
     inflation: float = 0.55  # robot half-length (0.45 m) + 0.1 m for path-following error
     station_inflation: float = 0.1  # around the station (the robot must stand next to it)

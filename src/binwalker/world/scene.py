@@ -25,7 +25,11 @@ from binwalker.world.terrain import (
 OBSTACLE_TYPES: tuple[str, ...] = ("picnic_table", "bench")
 STATION_BODY = "station"
 STATION_INSIDE_SITE = "station_inside"
-STATION_SIZE = (0.70, 0.60, 0.30)  # x, y, wall height of the external litter box [m]
+# x, y, wall height of the external litter box [m]. The cabinet drops litter only ~0.25 m
+# out from the robot's centre line, just past its right feet (0.19 m): the box's near wall
+# must stand in that gap. Walls of 0.30 m caught the right hip (0.30 m high) when the robot
+# walked along the box at the unloading offset (0.50 m); at 0.20 m the hips clear it.
+STATION_SIZE = (0.70, 0.60, 0.20)
 
 
 @dataclass(frozen=True)

@@ -465,7 +465,7 @@ class MissionController:
         for pose in unloading_poses(
             self.world.station, self.station_grid, self.cfg.station_offset, here
         ):
-            path, straight = self._station_path(robot, pose)
+            path, kind = self._station_path(robot, pose)
             if path is None:
                 continue
             turn, yaw = 0.0, robot.yaw
@@ -476,7 +476,7 @@ class MissionController:
                     yaw = heading
             turn += abs(wrap(pose.yaw - yaw))
             cost = remaining_length(path, here) + self.cfg.turn_cost_m * turn
-            if not straight:  # it would turn on the spot beside the box, where it got stuck
+            if kind == "plain":  # it would turn on the spot beside the box, where it got stuck
                 cost += self.cfg.no_straight_cost_m
             out.append((cost, pose, path))
         return sorted(out, key=lambda c: c[0])
@@ -865,8 +865,16 @@ class MissionController:
             return Twist()
         if self.state in (S.APPROACH, S.REPOSITION):
             return self._walk_approach(pr, pose)
-        tol = self.cfg.station_goal_tol
-        return self._follow(pose, self.station_grid, final_tol=tol, yaw_tol=0.1)
+        if self._path_goal is None or self._prev is None:
+            return Twist()
+        goal = self._path_goal[:2]
+        staged = self._path is not None and math.dist(self._path[-1], goal) > 0.05
+        tol = 0.1 if staged else self.cfg.station_goal_tol
+        twist = self._follow(pose, self.station_grid, final_tol=tol, yaw_tol=0.1)
+        if staged and self._arrived:  # at p0, aligned: plan the straight stretch
+            self._path, self._arrived = None, False
+            self._best_dist, self._t_best = math.inf, self._prev.t
+        return twist
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk the search route in order (rows swept back and forth, facing along them so
@@ -976,32 +984,36 @@ class MissionController:
         gx, gy, gyaw = goal
         if self.state != S.WALK_TO_STATION or gyaw is None:
             return astar(grid, (pose.x, pose.y), (gx, gy))
-        return self._station_path(pose, Pose2D(gx, gy, gyaw))[0]
+        path, kind = self._station_path(pose, Pose2D(gx, gy, gyaw))
+        # staged: walk to p0 and turn onto the unloading heading there first (following the
+        # whole path at once cut the corner at p0 and swept the robot onto the box's wall)
+        return path[:-1] if kind == "staged" and path is not None else path
 
     def _station_path(
         self, robot: Pose2D, goal: Pose2D
-    ) -> tuple[list[tuple[float, float]] | None, bool]:
-        """Path to the unloading pose `goal` and whether it ends straight along the box side:
-        clear of the box (`approach_grid`) up to `station_approach_m` before the pose (or 70 %
-        or 40 % of it where that point is blocked), then straight to the pose. A plain A* on
-        `station_grid` when the robot is already on that stretch or none is free."""
+    ) -> tuple[list[tuple[float, float]] | None, str]:
+        """Path to the unloading pose `goal` and its kind: "staged" (clear of the box, on
+        `approach_grid`, to p0 `station_approach_m` before the pose, or 70 % or 40 % of it
+        where that point is blocked, then straight along the box side to the pose), "line"
+        (the robot is already on that straight stretch) or "plain" (A* on `station_grid`:
+        no free stretch)."""
         d_max = self.cfg.station_approach_m
         grid, start = self.station_grid, (robot.x, robot.y)
         c, s = math.cos(goal.yaw), math.sin(goal.yaw)
         ex, ey = robot.x - goal.x, robot.y - goal.y
         along, cross = c * ex + s * ey, -s * ex + c * ey
         # already on the stretch (near the line, heading along it): walk it
-        on_line = -d_max <= along <= 0.05 and abs(cross) < 0.15
+        on_line = -d_max - 0.2 <= along <= 0.05 and abs(cross) < 0.15
         if d_max > 0 and on_line and abs(wrap(robot.yaw - goal.yaw)) < 0.5:
-            return astar(grid, start, (goal.x, goal.y)), True
+            return astar(grid, start, (goal.x, goal.y)), "line"
         for d in (d_max, 0.7 * d_max, 0.4 * d_max) if d_max > 0 else ():
             p0 = (goal.x - d * c, goal.y - d * s)
             if self.approach_grid.is_free(*p0) and line_free(grid, p0, (goal.x, goal.y)):
                 # a start inside the clearance first steps out to the nearest free cell
                 path = astar(self.approach_grid, start, p0)
                 if path is not None:
-                    return [*path, (goal.x, goal.y)], True
-        return astar(grid, start, (goal.x, goal.y)), False
+                    return [*path, (goal.x, goal.y)], "staged"
+        return astar(grid, start, (goal.x, goal.y)), "plain"
 
     def _is_station(self, fp: Footprint) -> bool:
         st = self.world.station

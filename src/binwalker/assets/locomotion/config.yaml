@@ -39,6 +39,7 @@ env:
     - -0.3
     - 0.3
     standing_fraction: 0.2
+    turn_fraction: 0.15
     pose_zero_fraction: 0.3
     resample_s:
     - 5.0
@@ -68,6 +69,7 @@ env:
     obs_noise: 1.0
     action_noise: 0.05
     num_model_variants: 32
+    arm_rest_fraction: 0.25
   terrain:
     enabled: false
     tile_size: 4.0
@@ -81,7 +83,7 @@ env:
     base_linear_velocity: 2.0
     base_linear_velocity_precise: 2.0
     yaw_rate_tracking: 1.0
-    yaw_rate_precise: 2.0
+    yaw_rate_precise: 3.0
     base_angular_velocity: 0.25
     vertical_velocity: 2.0
     base_orientation: 5.0

@@ -19,6 +19,7 @@ from binwalker.mission.planner import (
     build_grid,
     follow_path,
     footprints,
+    in_frame,
     line_free,
     remaining_length,
 )
@@ -124,3 +125,10 @@ def test_remaining_length_follows_the_path() -> None:
     assert math.isclose(remaining_length(path, (1.0, 0.3)), 0.3 + 1.0 + 2.0)
     assert math.isclose(remaining_length(path, (2.0, 1.5)), 0.5)
     assert math.isclose(remaining_length([(1.0, 1.0)], (0.0, 0.0)), math.sqrt(2.0))
+
+
+def test_in_frame_gives_along_and_left_of_a_heading() -> None:
+    frame = Pose2D(1.0, 2.0, math.pi / 2)  # facing +y
+    assert in_frame(frame, 1.0, 3.0) == pytest.approx((1.0, 0.0))  # ahead
+    assert in_frame(frame, 0.0, 2.0) == pytest.approx((0.0, 1.0))  # to its left
+    assert in_frame(frame, 1.5, 1.5) == pytest.approx((-0.5, -0.5))  # behind, right

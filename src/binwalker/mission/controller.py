@@ -49,6 +49,7 @@ from binwalker.mission.planner import (
     astar,
     build_grid,
     follow_path,
+    in_frame,
     line_free,
     remaining_length,
     wrap,
@@ -528,9 +529,8 @@ class MissionController:
         pose = self.station_pose()
         if pose is None:
             return False
-        ex, ey = pr.p_world[0] - pose.x, pr.p_world[1] - pose.y
-        c, s = math.cos(pose.yaw), math.sin(pose.yaw)
-        along, cross = abs(c * ex + s * ey), abs(-s * ex + c * ey)  # in the unloading frame
+        along, cross = in_frame(pose, float(pr.p_world[0]), float(pr.p_world[1]))
+        along, cross = abs(along), abs(cross)  # in the unloading frame
         e_yaw = abs(wrap(pose.yaw - pr.yaw))
         settled = pr.t - self._t_slow >= self.cfg.settle_s
         cfg = self.cfg
@@ -978,9 +978,10 @@ class MissionController:
     def _plan(
         self, pose: Pose2D, grid: OccupancyGrid, goal: tuple[float, float, float | None]
     ) -> list[tuple[float, float]] | None:
-        """A* to the goal; beside the station the path ends with a straight segment of
-        `station_approach_m` along the unloading heading, so the robot arrives aligned (it
-        used to arrive nose-first against the station box and could not turn there)."""
+        """A* to the goal; to the station, `_station_path`: first to p0, `station_approach_m`
+        before the unloading pose, then (re-planned there) straight along the box side, so the
+        robot arrives aligned (it used to arrive nose-first against the station box and could
+        not turn there)."""
         gx, gy, gyaw = goal
         if self.state != S.WALK_TO_STATION or gyaw is None:
             return astar(grid, (pose.x, pose.y), (gx, gy))
@@ -999,15 +1000,13 @@ class MissionController:
         no free stretch)."""
         d_max = self.cfg.station_approach_m
         grid, start = self.station_grid, (robot.x, robot.y)
-        c, s = math.cos(goal.yaw), math.sin(goal.yaw)
-        ex, ey = robot.x - goal.x, robot.y - goal.y
-        along, cross = c * ex + s * ey, -s * ex + c * ey
+        along, cross = in_frame(goal, robot.x, robot.y)
         # already on the stretch (near the line, heading along it): walk it
         on_line = -d_max - 0.2 <= along <= 0.05 and abs(cross) < 0.15
         if d_max > 0 and on_line and abs(wrap(robot.yaw - goal.yaw)) < 0.5:
             return astar(grid, start, (goal.x, goal.y)), "line"
         for d in (d_max, 0.7 * d_max, 0.4 * d_max) if d_max > 0 else ():
-            p0 = (goal.x - d * c, goal.y - d * s)
+            p0 = (goal.x - d * math.cos(goal.yaw), goal.y - d * math.sin(goal.yaw))
             if self.approach_grid.is_free(*p0) and line_free(grid, p0, (goal.x, goal.y)):
                 # a start inside the clearance first steps out to the nearest free cell
                 path = astar(self.approach_grid, start, p0)

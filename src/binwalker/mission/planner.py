@@ -230,6 +230,14 @@ class Twist:
 MIN_SPEED = Twist(0.1, 0.1, 0.15)  # a learned policy stands still for smaller commands
 
 
+def in_frame(frame: Pose2D, x: float, y: float) -> tuple[float, float]:
+    """The world point (x, y) [m] in the planar frame `frame`: (along its heading, to its
+    left)."""
+    c, s = math.cos(frame.yaw), math.sin(frame.yaw)
+    ex, ey = x - frame.x, y - frame.y
+    return c * ex + s * ey, -s * ex + c * ey
+
+
 def at_least(v: float, v_min: float, v_max: float) -> float:
     """v clipped to [-v_max, v_max] with magnitude at least v_min (sign kept)."""
     return float(math.copysign(min(max(abs(v), v_min), v_max), v))
@@ -254,11 +262,9 @@ def follow_path(
     `goal_yaw` (if given). Nonzero commands near the end are at least `min_speed` (a learned
     policy may not track tinier ones).
     """
-    ex, ey = path[-1][0] - pose.x, path[-1][1] - pose.y
     # how far the end is *along the path*: a path that passes near its own end (round the
     # station box, then back along its side) must not switch to the end-point mode early
     dist_end = remaining_length(path, (pose.x, pose.y))
-    c, s = math.cos(pose.yaw), math.sin(pose.yaw)
     if dist_end < goal_tol:
         if goal_yaw is None:
             return Twist(), True
@@ -267,7 +273,7 @@ def follow_path(
             return Twist(), True
         return Twist(wz=at_least(1.5 * e_yaw, min_speed.wz, limits.wz_in_place)), False
     if dist_end < 0.4:
-        bx, by = c * ex + s * ey, -s * ex + c * ey  # error in the base frame
+        bx, by = in_frame(pose, *path[-1])  # error in the base frame
         vx = at_least(1.2 * bx, min_speed.vx, limits.vx) if abs(bx) > goal_tol / 2 else 0.0
         vy = at_least(1.2 * by, min_speed.vy, limits.vy) if abs(by) > goal_tol / 2 else 0.0
         e_yaw = 0.0 if goal_yaw is None else wrap(goal_yaw - pose.yaw)

@@ -13,6 +13,7 @@ import pytest
 
 from binwalker.mission.controller import MissionController, map_from_scene
 from binwalker.mission.interfaces import GRASP_PHASES, ArmGoal, ArmMotion, ItemEstimate, Proprio
+from binwalker.mission.planner import in_frame
 from binwalker.mission.state_machine import State
 from binwalker.mission.tracks import TrackStatus
 from binwalker.robot import constants as C
@@ -505,3 +506,57 @@ def test_a_slow_turn_in_place_is_progress_not_a_reason_to_unstick() -> None:
     kin.step = lambda vx, vy, wz, dt=0.02: step(vx, vy, float(np.clip(wz, -0.1, 0.1)), dt)
     _run(mission, kin, None, 35.0)
     assert mission.unstick_count == 0 and not mission._visited[0]
+
+
+def test_the_last_stretch_keeps_off_the_box_then_side_steps_onto_the_pose() -> None:
+    """The policy drifts sideways while walking (about 0.02 m/s at 0.3 m/s): a base drifting
+    toward the box walks the last stretch `station_side_step` to the left of the pose and
+    steps right onto it at the end, so its centre never comes closer to the box than the pose
+    itself (the front leg used to catch the box's corner)."""
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    box = next(f for f in world.footprints if abs(f.x - STATION.x) + abs(f.y - STATION.y) < 1e-9)
+    mission = MissionController(world, FakeManipulator(), time_limit_s=400.0, can_walk=True)
+    kin = KinematicWorld([], Pose2D(0.0, 0.0, 0.0))
+    mission.tick(kin.proprio())
+    mission.carrying.append(object())
+    mission._enter(S.WALK_TO_STATION, kin.proprio(), "go_unload", "test")
+    goal = mission.station_pose()
+    assert goal is not None
+    gap_goal = float(box.signed_distance(np.array([goal.x]), np.array([goal.y]))[0])
+    side = math.inf  # how the pose was approached: the base's last lateral offset from it
+    for _ in range(int(120.0 / 0.02)):
+        act = mission.tick(kin.proprio())
+        b = act.base
+        # drift toward the box, which is on the robot's right on the final stretch
+        kin.step(b.vx, b.vy - 0.07 * abs(b.vx), b.wz)
+        gap = float(box.signed_distance(np.array([kin.x]), np.array([kin.y]))[0])
+        assert gap > gap_goal - 0.03, (kin.x, kin.y, gap)
+        along, cross = in_frame(goal, kin.x, kin.y)
+        if abs(along) < 0.3:
+            side = min(side, cross) if mission._stepping else cross
+        if mission.state != S.WALK_TO_STATION:
+            break
+    assert mission.state == S.BOX_REACHING, mission.history[-2:]
+    assert abs(side) <= mission.cfg.station_cross_tol
+
+
+def test_after_unloading_the_robot_steps_away_from_the_box_before_turning() -> None:
+    """Turning in place beside the box swept the rear legs into its wall: the search that
+    follows the unloading first steps straight away from the box."""
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    box = next(f for f in world.footprints if abs(f.x - STATION.x) + abs(f.y - STATION.y) < 1e-9)
+    mission = MissionController(world, FakeManipulator(), time_limit_s=400.0, can_walk=True)
+    pose = mission.station_pose(Pose2D())
+    assert pose is not None
+    kin = KinematicWorld([], pose)
+    gap0 = float(box.signed_distance(np.array([kin.x]), np.array([kin.y]))[0])
+    assert gap0 < mission.cfg.station_leave_m
+    for _ in range(int(10.0 / 0.02)):
+        act = mission.tick(kin.proprio())
+        gap = float(box.signed_distance(np.array([kin.x]), np.array([kin.y]))[0])
+        if gap < mission.cfg.station_leave_m - 0.01:
+            assert act.base.wz == 0.0 and act.base.vy >= 0.0, (gap, act.base)
+        kin.step(act.base.vx, act.base.vy, act.base.wz)
+    assert mission.state == S.SEARCH
+    gap = float(box.signed_distance(np.array([kin.x]), np.array([kin.y]))[0])
+    assert gap >= mission.cfg.station_leave_m - 0.05

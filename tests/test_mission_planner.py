@@ -15,6 +15,7 @@ from binwalker.mission.planner import (
     Footprint,
     Twist,
     VelocityLimits,
+    approach_beside,
     astar,
     build_grid,
     follow_path,
@@ -22,6 +23,7 @@ from binwalker.mission.planner import (
     in_frame,
     line_free,
     remaining_length,
+    side_pose,
 )
 from binwalker.world.scene import Obstacle, Pose2D
 
@@ -132,3 +134,29 @@ def test_in_frame_gives_along_and_left_of_a_heading() -> None:
     assert in_frame(frame, 1.0, 3.0) == pytest.approx((1.0, 0.0))  # ahead
     assert in_frame(frame, 0.0, 2.0) == pytest.approx((0.0, 1.0))  # to its left
     assert in_frame(frame, 1.5, 1.5) == pytest.approx((-0.5, -0.5))  # behind, right
+
+
+def test_approach_beside_walks_the_side_line_then_steps_onto_the_pose() -> None:
+    goal = Pose2D(2.0, 1.0, math.pi / 2)  # facing +y; the box would be on its right (+x)
+    assert side_pose(goal, 0.12).x == pytest.approx(1.88)  # left of a +y heading is -x
+    lim = VelocityLimits(vx=0.35, vy=0.175)
+    # 1 m behind, on the side line: straight ahead at the line speed, no side step yet
+    tw, stepping, arrived = approach_beside(
+        Pose2D(1.88, 0.0, math.pi / 2), goal, 0.12, False, lim, speed=0.25
+    )
+    assert (tw.vx, tw.vy, tw.wz) == pytest.approx((0.25, 0.0, 0.0))
+    assert not stepping and not arrived
+    # drifted 5 cm toward the box: corrected sideways (left, +vy), still walking forward
+    tw, stepping, _ = approach_beside(Pose2D(1.93, 0.0, math.pi / 2), goal, 0.12, False, lim)
+    assert tw.vx > 0.2 and tw.vy >= MIN_SPEED.vy and not stepping
+    # level with the pose on the side line: side-steps right, toward the box
+    tw, stepping, arrived = approach_beside(Pose2D(1.88, 1.0, math.pi / 2), goal, 0.12, False, lim)
+    assert stepping and not arrived
+    assert tw.vy == pytest.approx(-0.175) and tw.vx == 0.0
+    # the phase is kept while stepping, then the robot stops on the pose
+    tw, stepping, arrived = approach_beside(Pose2D(1.99, 1.01, math.pi / 2), goal, 0.12, True, lim)
+    assert stepping and arrived and tw == Twist()
+    # heading 0.3 rad off the line: the line-frame command is rotated into the base frame
+    tw, _, _ = approach_beside(Pose2D(1.88, 0.0, math.pi / 2 + 0.3), goal, 0.12, False, lim)
+    assert tw.vx == pytest.approx(0.25 * math.cos(0.3))
+    assert tw.vy == pytest.approx(-0.25 * math.sin(0.3)) and tw.wz < 0

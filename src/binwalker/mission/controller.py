@@ -46,12 +46,14 @@ from binwalker.mission.planner import (
     OccupancyGrid,
     Twist,
     VelocityLimits,
+    approach_beside,
     astar,
     build_grid,
     follow_path,
     in_frame,
     line_free,
     remaining_length,
+    side_pose,
     wrap,
 )
 from binwalker.mission.state_machine import TERMINAL, Facts, State, next_state
@@ -128,6 +130,14 @@ class MissionConfig:
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
     station_approach_m: float = 1.4  # final straight walk onto the unloading pose
+    # that straight walk runs this far to the left of the unloading pose (its feet 0.13 m
+    # clear of the box wall), then the robot side-steps onto the pose (`approach_beside`)
+    station_side_step: float = 0.12
+    station_line_speed: float = 0.25  # [m/s] along that line
+    # leaving the station (after unloading, or passing it): closer than this to the box, the
+    # robot first steps straight away from it (turning in place beside it swept the rear legs
+    # into the wall)
+    station_leave_m: float = 0.4
     turn_cost_m: float = 1.0  # choosing the unloading side: a radian of turning costs this much
     no_straight_cost_m: float = 3.0  # and a side with no straight approach this much more
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
@@ -470,7 +480,8 @@ class MissionController:
             if path is None:
                 continue
             turn, yaw = 0.0, robot.yaw
-            for a, b in itertools.pairwise(path):
+            walked = path if kind == "plain" else path[:-1]  # the side step is not a turn
+            for a, b in itertools.pairwise(walked):
                 if math.dist(a, b) > 1e-6:
                     heading = math.atan2(b[1] - a[1], b[0] - a[0])
                     turn += abs(wrap(heading - yaw))
@@ -692,9 +703,13 @@ class MissionController:
             self.grid,
         )
 
+    _on_line = False  # walking the straight stretch beside the station (`approach_beside`)
+    _stepping = False  # and level with the pose: side-stepping onto it
+
     def _set_goal(self, goal: tuple[float, float, float | None] | None) -> None:
         self._path_goal = goal
         self._path = None
+        self._on_line = self._stepping = False
         self._goal_unsticks = 0
         self._best_dist, self._t_best = math.inf, self._prev.t if self._prev else 0.0
         self._yaw_best = self._prev.yaw if self._prev else 0.0
@@ -859,6 +874,10 @@ class MissionController:
         if not self.can_walk:
             return Twist()
         pose = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
+        if self.state != S.WALK_TO_STATION:
+            away = self._leave_station(pose)
+            if away is not None:
+                return away
         if self.state == S.SEARCH:  # a blocked search waypoint is skipped, not a dead end
             return self._walk_search(pr, pose)
         if self._blocked is not None:
@@ -867,14 +886,57 @@ class MissionController:
             return self._walk_approach(pr, pose)
         if self._path_goal is None or self._prev is None:
             return Twist()
-        goal = self._path_goal[:2]
-        staged = self._path is not None and math.dist(self._path[-1], goal) > 0.05
-        tol = 0.1 if staged else self.cfg.station_goal_tol
-        twist = self._follow(pose, self.station_grid, final_tol=tol, yaw_tol=0.1)
-        if staged and self._arrived:  # at p0, aligned: plan the straight stretch
-            self._path, self._arrived = None, False
-            self._best_dist, self._t_best = math.inf, self._prev.t
+        if not self._on_line:
+            goal = self._path_goal[:2]
+            staged = self._path is not None and math.dist(self._path[-1], goal) > 0.05
+            tol = 0.1 if staged else self.cfg.station_goal_tol
+            twist = self._follow(pose, self.station_grid, final_tol=tol, yaw_tol=0.1)
+            if staged and self._arrived:  # at p0, aligned: walk the straight stretch
+                goal_pose = self._goal_pose()
+                side = side_pose(goal_pose, self.cfg.station_side_step)
+                self._path = [(pose.x, pose.y), (side.x, side.y), (goal_pose.x, goal_pose.y)]
+                self._arrived, self._on_line, self._stepping = False, True, False
+                self._best_dist, self._t_best = math.inf, self._prev.t
+            if not self._on_line:
+                return twist
+        twist, self._stepping, _ = approach_beside(
+            pose,
+            self._goal_pose(),
+            self.cfg.station_side_step,
+            self._stepping,
+            self.cfg.limits,
+            speed=self.cfg.station_line_speed,
+            cross_tol=self.cfg.station_goal_tol,
+        )
         return twist
+
+    def _goal_pose(self) -> Pose2D:
+        assert self._path_goal is not None and self._path_goal[2] is not None
+        return Pose2D(*self._path_goal)  # type: ignore[arg-type]
+
+    _leaving = False  # stepping away from the station box
+
+    def _leave_station(self, pose: Pose2D) -> Twist | None:
+        """Within `station_leave_m` of the station box: a step straight away from it (no
+        turn), else None."""
+        fp = next((f for f in self.world.footprints if self._is_station(f)), None)
+        if fp is None:
+            return None
+        sd = float(fp.signed_distance(pose.x, pose.y))
+        # hysteresis: starts 5 cm inside the limit (a turn nudges the base back and forth)
+        self._leaving = sd < self.cfg.station_leave_m - (0.0 if self._leaving else 0.05)
+        if not self._leaving:
+            return None
+        e = 1e-3  # direction of steepest ascent of the distance: away from the nearest wall
+        gx = float(fp.signed_distance(pose.x + e, pose.y) - fp.signed_distance(pose.x - e, pose.y))
+        gy = float(fp.signed_distance(pose.x, pose.y + e) - fp.signed_distance(pose.x, pose.y - e))
+        n = math.hypot(gx, gy)
+        if n < 1e-9:
+            return None
+        bx, by = in_frame(Pose2D(0.0, 0.0, pose.yaw), gx / n, gy / n)
+        lim = self.cfg.limits
+        speed = min(lim.vx, lim.vy, 0.2)
+        return Twist(speed * bx, speed * by, 0.0)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk the search route in order (rows swept back and forth, facing along them so
@@ -988,30 +1050,35 @@ class MissionController:
         path, kind = self._station_path(pose, Pose2D(gx, gy, gyaw))
         # staged: walk to p0 and turn onto the unloading heading there first (following the
         # whole path at once cut the corner at p0 and swept the robot onto the box's wall)
-        return path[:-1] if kind == "staged" and path is not None else path
+        if kind == "line":
+            self._on_line, self._stepping = True, False
+        return path[:-2] if kind == "staged" and path is not None else path
 
     def _station_path(
         self, robot: Pose2D, goal: Pose2D
     ) -> tuple[list[tuple[float, float]] | None, str]:
         """Path to the unloading pose `goal` and its kind: "staged" (clear of the box, on
         `approach_grid`, to p0 `station_approach_m` before the pose, or 70 % or 40 % of it
-        where that point is blocked, then straight along the box side to the pose), "line"
-        (the robot is already on that straight stretch) or "plain" (A* on `station_grid`:
-        no free stretch)."""
+        where that point is blocked; then straight along the box side to `station_side_step`
+        left of the pose, then a side step onto it: the last two points), "line" (the robot
+        is already on that straight stretch: [robot, beside the pose, pose]) or "plain" (A*
+        on `station_grid`: no free stretch)."""
         d_max = self.cfg.station_approach_m
         grid, start = self.station_grid, (robot.x, robot.y)
-        along, cross = in_frame(goal, robot.x, robot.y)
+        side = side_pose(goal, self.cfg.station_side_step)
+        end = [(side.x, side.y), (goal.x, goal.y)]
+        along, cross = in_frame(side, robot.x, robot.y)
         # already on the stretch (near the line, heading along it): walk it
         on_line = -d_max - 0.2 <= along <= 0.05 and abs(cross) < 0.15
         if d_max > 0 and on_line and abs(wrap(robot.yaw - goal.yaw)) < 0.5:
-            return astar(grid, start, (goal.x, goal.y)), "line"
+            return [start, *end], "line"
         for d in (d_max, 0.7 * d_max, 0.4 * d_max) if d_max > 0 else ():
-            p0 = (goal.x - d * math.cos(goal.yaw), goal.y - d * math.sin(goal.yaw))
-            if self.approach_grid.is_free(*p0) and line_free(grid, p0, (goal.x, goal.y)):
+            p0 = (side.x - d * math.cos(goal.yaw), side.y - d * math.sin(goal.yaw))
+            if self.approach_grid.is_free(*p0) and line_free(grid, p0, end[0]):
                 # a start inside the clearance first steps out to the nearest free cell
                 path = astar(self.approach_grid, start, p0)
                 if path is not None:
-                    return [*path, (goal.x, goal.y)], "staged"
+                    return [*path, *end], "staged"
         return astar(grid, start, (goal.x, goal.y)), "plain"
 
     def _is_station(self, fp: Footprint) -> bool:

@@ -296,6 +296,58 @@ def follow_path(
     return Twist(float(max(vx, min(arc_speed, limits.vx))), 0.0, wz), False
 
 
+def side_pose(goal: Pose2D, left: float) -> Pose2D:
+    """`goal` moved `left` [m] to its left (+y of its frame), same heading."""
+    return Pose2D(goal.x - left * math.sin(goal.yaw), goal.y + left * math.cos(goal.yaw), goal.yaw)
+
+
+def approach_beside(
+    pose: Pose2D,
+    goal: Pose2D,
+    side_step: float,
+    stepping: bool,
+    limits: VelocityLimits = VelocityLimits(),
+    speed: float = 0.25,
+    along_tol: float = 0.05,
+    cross_tol: float = 0.02,
+    yaw_tol: float = 0.08,
+    min_speed: Twist = MIN_SPEED,
+) -> tuple[Twist, bool, bool]:
+    """Final walk onto `goal`, a pose beside a box that is on the robot's right.
+
+    First along the line through `goal` (its heading) `side_step` [m] to its left, clear of
+    the box: forward at up to `speed` [m/s], the cross-track error corrected with vy and the
+    heading with wz. Level with the goal (within `along_tol`), it side-steps right onto it.
+    Pure pursuit alone drifted 0.1 m toward the box over a 1.4 m stretch (the policy's
+    sideways drift at 0.3 m/s) and walked the front leg into the box's corner; side-stepping
+    last keeps that drift away from the box. `stepping` is the phase from the previous call
+    (False to start). Returns (twist, stepping, arrived).
+    """
+    along, cross = in_frame(goal, pose.x, pose.y)
+    e_yaw = wrap(goal.yaw - pose.yaw)
+    if not stepping and along >= -along_tol:
+        stepping = True
+    elif stepping and along < -4 * along_tol:  # fell far behind: back onto the line
+        stepping = False
+    e_along = -along
+    e_cross = (0.0 if stepping else side_step) - cross
+    if stepping:
+        va = at_least(1.2 * e_along, min_speed.vx, limits.vx) if abs(e_along) > along_tol else 0.0
+    else:
+        va = float(np.clip(1.0 * e_along, min_speed.vx, min(speed, limits.vx)))
+    band = 0.75 * cross_tol if stepping else 1.5 * cross_tol
+    vc = at_least(1.5 * e_cross, min_speed.vy, limits.vy) if abs(e_cross) > band else 0.0
+    if stepping and abs(e_yaw) > yaw_tol:
+        wz = at_least(1.5 * e_yaw, min_speed.wz, limits.wz_in_place)
+    else:
+        wz = float(np.clip(1.5 * e_yaw, -limits.wz, limits.wz))
+    c, s = math.cos(e_yaw), math.sin(e_yaw)  # line frame -> base frame
+    twist = Twist(c * va - s * vc, s * va + c * vc, wz)
+    arrived = stepping and abs(e_cross) <= cross_tol and abs(e_along) <= 3 * along_tol
+    arrived = arrived and abs(e_yaw) <= yaw_tol
+    return (Twist() if arrived else twist), stepping, arrived
+
+
 @dataclass(frozen=True)
 class AccelLimits:
     """Rate limits on the base command [m/s^2, m/s^2, rad/s^2]."""

@@ -121,6 +121,16 @@ def test_contacts_clearance_and_feet_to_hips() -> None:
     assert list(rewards.undesired_contact(s)) == [0.0, -3.0]
 
 
+def test_termination_penalises_only_the_fall_step() -> None:
+    s = _state(3)
+    assert list(rewards.termination(s)) == [0.0, 0.0, 0.0]  # no termination flags given
+    s.terminated = np.array([False, True, False])
+    assert list(rewards.termination(s)) == [0.0, -1.0, 0.0]
+    total, _ = rewards.compute_rewards(s, {"termination": 1000.0}, dt=0.02)
+    assert list(total) == pytest.approx([0.0, -20.0, 0.0])
+    assert default_reward_weights()["termination"] == 0.0  # Table I has no such term
+
+
 def test_compute_rewards_weights_dt_and_unknown_terms() -> None:
     s = _state(3)
     total, parts = rewards.compute_rewards(s, default_reward_weights(), dt=0.02)

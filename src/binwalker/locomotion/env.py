@@ -355,6 +355,16 @@ class LocomotionEnv(VecEnv):
         )
         c_des = gait.desired_contact(ex["phases"], ex["moving"], cfg.gait)
         swing_ref = gait.swing_height_reference(ex["phases"], ex["moving"], cfg.gait)
+        base_contact = sens[:, :, self.sensors.undesired_touch.start].max(axis=1) > 1.0
+        diverged = ~np.isfinite(qv).all(axis=1) | (np.abs(qv).max(axis=1) > MAX_QVEL)
+        fell = (
+            (np.abs(roll) > cfg.max_tilt_rad)
+            | (np.abs(pitch - self.cmd[:, 4]) > cfg.max_tilt_rad)
+            | (height < cfg.min_height)
+            | base_contact
+            | ~np.isfinite(qp).all(axis=1)
+            | diverged
+        )
         rs = RewardState(
             lin_vel_b=ex["lin_b"],
             ang_vel_b=ex["ang_b"],
@@ -378,24 +388,15 @@ class LocomotionEnv(VecEnv):
             feet_xy_h=feet_xy_h,
             feet_xy_ref=self.feet_xy_ref,
             undesired_contacts=undesired,
+            terminated=fell,
         )
         reward, parts = compute_rewards(rs, cfg.rewards, self.dt)
         # A robot whose physics blew up (rare solver divergence: no real joint or base reaches
         # these speeds) ends its episode with no reward, so one bad step cannot swamp the batch.
-        diverged = ~np.isfinite(qv).all(axis=1) | (np.abs(qv).max(axis=1) > MAX_QVEL)
         if diverged.any():
             reward = np.where(diverged, 0.0, reward).astype(np.float32)
             for value in parts.values():
                 value[diverged] = 0.0
-        base_contact = sens[:, :, self.sensors.undesired_touch.start].max(axis=1) > 1.0
-        fell = (
-            (np.abs(roll) > cfg.max_tilt_rad)
-            | (np.abs(pitch - self.cmd[:, 4]) > cfg.max_tilt_rad)
-            | (height < cfg.min_height)
-            | base_contact
-            | ~np.isfinite(qp).all(axis=1)
-            | diverged
-        )
         timeout = self.episode_length_buf.numpy() >= self.max_episode_length
         done = fell | timeout
         for name, value in parts.items():

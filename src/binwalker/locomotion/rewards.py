@@ -26,7 +26,8 @@ class RewardState:
     swing: (N, 4) 1 where the leg should swing; foot_height: (N, 4) foot height above the
     terrain [m]; foot_height_des: (N, 4); feet_xy_h: (N, 4, 2) foot minus hip in the horizontal
     frame [m]; feet_xy_ref: (4, 2) reference of that; undesired_contacts: (N,) count of base,
-    hip and thigh collisions.
+    hip and thigh collisions; terminated: (N,) 1 where the robot fell this step (episode ends,
+    time-outs excluded).
     """
 
     lin_vel_b: np.ndarray
@@ -51,6 +52,7 @@ class RewardState:
     feet_xy_h: np.ndarray
     feet_xy_ref: np.ndarray
     undesired_contacts: np.ndarray
+    terminated: np.ndarray | None = None
 
 
 def base_linear_velocity(s: RewardState) -> np.ndarray:
@@ -127,6 +129,17 @@ def undesired_contact(s: RewardState) -> np.ndarray:
     return -s.undesired_contacts.astype(np.float64)
 
 
+def termination(s: RewardState) -> np.ndarray:
+    """-1 on the step the robot falls (not part of Table I; weight 0 by default).
+
+    The step reward is weight x dt x term, so a weight W costs a fall W x dt: W = 1000 at the
+    50 Hz policy is -20, about the discounted value of 100 more steps of good tracking.
+    """
+    if s.terminated is None:
+        return np.zeros(len(s.height))
+    return -s.terminated.astype(np.float64)
+
+
 def action_rate(s: RewardState) -> np.ndarray:
     """-|q_des_k - q_des_{k-1}|^2."""
     return -np.sum((s.q_des - s.q_des_prev) ** 2, axis=1)
@@ -170,6 +183,7 @@ REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
         joint_acceleration,
         joint_energy,
         undesired_contact,
+        termination,
         action_rate,
         action_smoothness,
         feet_contact_suggestion,

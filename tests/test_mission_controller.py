@@ -407,6 +407,9 @@ def test_time_to_unload_counts_the_planned_walk_around_obstacles() -> None:
     assert pose is not None
     walk = mission._station_walk_m(pr)
     assert walk > math.hypot(pose.x, pose.y) + 0.3
+    # between full rankings (every 10 s) only the best side is re-planned: same walk here
+    assert mission._station_walk_m(replace(pr, t=4.0)) == pytest.approx(walk)
+    assert mission._walk_est is not None and mission._walk_est[3] == 0.0
     mission.carrying.append(object())
     t_unload = 300.0 - walk / mission.cfg.station_speed - mission.cfg.reserve_s
     early, late = replace(pr, t=t_unload - 1.0), replace(pr, t=t_unload + 1.0)

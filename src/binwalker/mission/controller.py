@@ -211,7 +211,8 @@ class MissionController:
         self._t_act: float | None = None
         self._station_retries = 0
         self._goal_unsticks = 0  # unstick manoeuvres since the walk goal was set
-        self._walk_est: tuple[float, float] | None = None  # (t, metres) to the station
+        # walk to the station: (t, metres, side ranked best, t of that ranking)
+        self._walk_est: tuple[float, float, Pose2D | None, float] | None = None
         self._t_look = -math.inf  # when the current approach started looking for its target
         self.smoother = CommandSmoother(self.cfg.accel)
         self._motion_error: str | None = None
@@ -448,18 +449,28 @@ class MissionController:
         return pr.t + need >= self.time_limit_s
 
     def _station_walk_m(self, pr: Proprio) -> float:
-        """Length [m] of the planned walk to the unloading pose (re-planned every 2 s; the
+        """Length [m] of the planned walk to the unloading pose, re-planned every 2 s (the
         straight line times 1.5 when no path is found). The straight line alone underestimated
-        walks around tables, and missions ran out of time before unloading."""
-        if self._walk_est is not None and pr.t - self._walk_est[0] < 2.0:
-            return self._walk_est[1]
+        walks around tables, and missions ran out of time before unloading. Ranking every side
+        of the station costs up to 12 A* searches, so it is redone every 10 s; in between only
+        the walk to the side ranked best is re-planned."""
+        est = self._walk_est
+        if est is not None and pr.t - est[0] < 2.0:
+            return est[1]
         st, here = self.world.station, (float(pr.p_world[0]), float(pr.p_world[1]))
         assert st is not None
-        d = 1.5 * math.hypot(st.x - here[0], st.y - here[1])
-        ranked = self._ranked_station_poses(Pose2D(*here, pr.yaw))
+        robot = Pose2D(*here, pr.yaw)
+        if est is not None and est[2] is not None and pr.t - est[3] < 10.0:
+            path, _ = self._station_path(robot, est[2])
+            if path is not None:
+                d = remaining_length(path, here)
+                self._walk_est = (pr.t, d, est[2], est[3])
+                return d
+        d, best = 1.5 * math.hypot(st.x - here[0], st.y - here[1]), None
+        ranked = self._ranked_station_poses(robot)
         if ranked:
-            d = remaining_length(ranked[0][2], here)
-        self._walk_est = (pr.t, d)
+            d, best = remaining_length(ranked[0][2], here), ranked[0][1]
+        self._walk_est = (pr.t, d, best, pr.t)
         return d
 
     def _ranked_station_poses(

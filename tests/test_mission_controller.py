@@ -407,13 +407,28 @@ def test_time_to_unload_counts_the_planned_walk_around_obstacles() -> None:
     assert pose is not None
     walk = mission._station_walk_m(pr)
     assert walk > math.hypot(pose.x, pose.y) + 0.3
-    # between full rankings (every 10 s) only the best side is re-planned: same walk here
-    assert mission._station_walk_m(replace(pr, t=4.0)) == pytest.approx(walk)
-    assert mission._walk_est is not None and mission._walk_est[3] == 0.0
     mission.carrying.append(object())
     t_unload = 300.0 - walk / mission.cfg.station_speed - mission.cfg.reserve_s
     early, late = replace(pr, t=t_unload - 1.0), replace(pr, t=t_unload + 1.0)
     assert not mission._time_to_unload(early) and mission._time_to_unload(late)
+
+
+def test_between_rankings_the_walk_estimate_replans_only_the_best_side() -> None:
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    mission = MissionController(world, FakeManipulator(), time_limit_s=300.0, can_walk=True)
+    pr = KinematicWorld([], Pose2D()).proprio()
+    walk = mission._station_walk_m(pr)
+    assert mission._walk_est is not None
+    best = mission._walk_est[2]
+    assert best is not None  # a side was ranked best (its walk is the estimate)
+    calls = []
+    rank = mission._ranked_station_poses
+    mission._ranked_station_poses = lambda robot: calls.append(robot) or rank(robot)
+    # 4 s later, same spot: re-planned to the same side only, same length
+    assert mission._station_walk_m(replace(pr, t=4.0)) == pytest.approx(walk)
+    assert calls == [] and mission._walk_est[2] == best and mission._walk_est[3] == 0.0
+    mission._station_walk_m(replace(pr, t=10.5))  # 10 s after the ranking: ranked again
+    assert len(calls) == 1 and mission._walk_est[3] == 10.5
 
 
 def test_a_search_waypoint_needing_two_unsticks_is_skipped() -> None:

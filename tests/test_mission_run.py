@@ -280,3 +280,65 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
     assert reps[1].failure == "still in the cabinet"
     assert reps[2].failure == "missed grasp 3 times" and reps[2].attempts == 3
     assert reps[3].failure == "never detected" and not reps[3].detected
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("start", [(3.4, 0.0, 0.0), (7.6, -0.6, math.pi)])
+def test_the_shipped_policy_walks_to_the_station_and_unloads(start) -> None:
+    """The real locomotion policy carries a bottle (dropped into the cabinet by the test) from
+    a start a few metres away to the unloading pose, and the bottle lands in the station box.
+    The time limit is short, so the mission goes to unload at once."""
+    import dataclasses
+
+    import numpy as np
+
+    from binwalker.manipulation.sim import apply_arm_targets
+    from binwalker.mission.adapters import make_legs, make_manipulator
+    from binwalker.mission.controller import MissionConfig, MissionController, map_from_scene
+    from binwalker.mission.run import _limits_from_policy
+    from binwalker.mission.tracks import Track, TrackStatus
+    from binwalker.robot import constants as C
+    from binwalker.runtime.loop import Observer, RuntimeLoop
+    from binwalker.world.scene import Pose2D
+
+    pytest.importorskip("binwalker.manipulation.executor")
+    base = scn.builtin("tests/beside_station")
+    cfg = dataclasses.replace(base.scene, robot=Pose2D(*start), station=Pose2D(6.0, -2.2, 0.0))
+    scene = build_scene(cfg)
+    m = scene.model
+    d = mujoco.MjData(m)
+    scene.reset(d)
+    mujoco.mj_forward(m, d)
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, C.CABINET_INSIDE_SITE)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.litter_names[0])
+    qa = m.jnt_qposadr[m.body_jntadr[body]]
+    d.qpos[qa : qa + 3] = d.site_xpos[site] + np.array([0.0, 0.0, 0.1])
+    legs, can_walk, why = make_legs(scene)
+    if not can_walk:
+        pytest.skip(why)
+    legs.reset(d)
+    manip, _ = make_manipulator(scene, -0.0125)
+    world = map_from_scene(cfg.obstacles, cfg.station, cfg.robot)
+    cfg_m = _limits_from_policy(MissionConfig(), legs)  # as `binwalker run` sets them
+    mission = MissionController(world, manip, time_limit_s=70.0, can_walk=True, cfg=cfg_m)
+    tr = Track(
+        0, "bottle_500ml", np.zeros(3), None, 0.0, 0.0, np.zeros(3), status=TrackStatus.LOADED
+    )
+    mission.tracks.append(tr)
+    mission.carrying.append(tr)
+    scorer = Scorer(scene, d)
+    loop = RuntimeLoop(
+        m,
+        d,
+        scene.index,
+        legs,
+        mission,
+        arm_servo=apply_arm_targets,
+        observers=(Observer(0.1, lambda t, dd, lp: scorer.observe(t, dd)),),
+        ground_z=scene.ground_height,
+    )
+    loop.run(70.0)
+    seq = [r.target for r in mission.history]
+    assert seq[:2] == ["walk-to-station", "box-reaching"], mission.history[:3]
+    assert mission.fall_count == 0
+    assert scorer.items[0].in_station, "the bottle did not land in the station"

@@ -89,6 +89,9 @@ def test_benchmark_in_two_processes_reports_every_scenario_in_order() -> None:
     out = benchmark(["reach"], limit=2, progress=False, segmenter="gt", jobs=2)["reach"]
     assert [r["scenario"] for r in out["runs"]] == ["reach_00", "reach_01"]
     assert out["scenarios"] == 2 and out["items"] == sum(r["total"] for r in out["runs"])
+    for r in out["runs"]:  # no station in the reach suite: never walks there
+        assert r["t_walk_to_station_s"] is None
+        assert len(r["failures"]) == r["total"] - r["success"]
 
 
 @pytest.mark.slow

@@ -169,6 +169,10 @@ def benchmark(
                     )
                 }
             )
+            # why the items that did not reach the station failed, and when unloading began
+            rows[-1]["failures"] = [i["failure"] for i in rep["items"] if i.get("failure")]
+            starts = [h["t"] for h in rep["transitions"] if h["to"] == "walk-to-station"]
+            rows[-1]["t_walk_to_station_s"] = starts[0] if starts else None
             if progress:
                 print(
                     f"[{name}] {sc.name}: {rep['success']}/{rep['total']} "

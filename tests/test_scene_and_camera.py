@@ -116,3 +116,26 @@ def test_bottle_08m_ahead_covers_over_200_pixels() -> None:
     pixels = int(np.isin(seg, bottle_geoms).sum())
     assert pixels > 200, f"bottle covers {pixels} px"
     assert depth.shape == (480, 640) and np.isfinite(depth).all()
+
+
+@pytest.mark.parametrize("kind", ["bottle_500ml", "can_330ml"])
+def test_a_kicked_bottle_stops_rolling(kind: str) -> None:
+    """A round item pushed at 0.8 m/s across its axis (a foot kicked it) comes to rest
+    within about a metre, as on grass; without rolling friction it rolled on for metres."""
+    scene = build_scene(
+        SceneConfig(station=None, robot_cfg=FAST, litter=(LitterPlacement(kind, 1.5, 0.5, 0.0),))
+    )
+    m, d = scene.model, mujoco.MjData(scene.model)
+    scene.reset(d)
+    for _ in range(200):
+        mujoco.mj_step(m, d)
+    name = scene.litter_names[0]
+    jnt = m.body(name).jntadr[0]
+    qv = m.jnt_dofadr[jnt]
+    d.qvel[qv : qv + 3] = [0.0, 0.8, 0.0]  # pushed across its axis: friction sets it rolling
+    p0 = litter_ground_truth(m, d, name, kind).pos_world.copy()
+    for _ in range(int(3.0 / m.opt.timestep)):
+        mujoco.mj_step(m, d)
+    p1 = litter_ground_truth(m, d, name, kind).pos_world
+    assert 0.05 < np.linalg.norm(p1[:2] - p0[:2]) < 1.0
+    assert np.linalg.norm(d.qvel[qv : qv + 3]) < 0.02

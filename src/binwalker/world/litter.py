@@ -22,6 +22,11 @@ LITTER_TYPES: tuple[str, ...] = (
 _CYL_ALONG_X = [np.sqrt(0.5), 0.0, np.sqrt(0.5), 0.0]
 
 
+# Rolling friction [m] (resisting torque per newton of normal force) of litter on the ground:
+# a rolling-resistance coefficient of ~0.06 (short grass) times a bottle's 0.0325 m radius.
+ROLLING_FRICTION_M = 0.002
+
+
 @dataclass(frozen=True)
 class LitterSpec:
     """Dimensions [m], mass [kg] and surface of one litter type."""
@@ -84,8 +89,14 @@ def add_litter(
         name=name, pos=[x, y, ground_z + ls.rest_height + 0.002], quat=quat.tolist()
     )
     body.add_freejoint(name=f"{name}_free")
+    # condim 6: sliding, torsional and rolling friction. With condim 4 a bottle the robot's
+    # foot kicked rolled on at ~0.2 m/s for the rest of the run (metres out of the search
+    # area); ROLLING_FRICTION_M stops it within a few tens of centimetres, as grass does.
     geom_kw = dict(
-        friction=[ls.friction, 0.005, 0.0001], rgba=list(ls.rgba), condim=4, solref=[0.004, 1.0]
+        friction=[ls.friction, 0.005, ROLLING_FRICTION_M],
+        rgba=list(ls.rgba),
+        condim=6,
+        solref=[0.004, 1.0],
     )
     r = ls.diameter / 2
     if kind in ("bottle_500ml", "bottle_1500ml"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 
 from binwalker.mission.behaviours import (
     approach_pose,
@@ -87,3 +88,27 @@ def test_coverage_marks_the_camera_footprint_and_finds_gaps() -> None:
             for yaw in np.linspace(-np.pi, np.pi, 12, endpoint=False):
                 cov.mark_view(x, y, yaw)
     assert cov.fraction_seen() == 1.0 and cov.gaps() == []
+
+
+def test_tracks_smooth_one_item_and_drop_a_second_mask_of_it_in_the_same_frame() -> None:
+    from binwalker.mission.tracks import TrackStatus, update_tracks
+
+    tracks: list = []
+    p = np.array([1.0, 0.5, 0.03])
+    # one bottle, two instance masks 3 cm apart in one frame: one track
+    update_tracks(tracks, 0.0, [("bottle_500ml", p, None), ("bottle_500ml", p + 0.03, None)])
+    assert len(tracks) == 1 and tracks[0].hits == 1
+    # next frame: associated and smoothed (weight 0.5 on the new observation)
+    update_tracks(tracks, 0.1, [("bottle_500ml", p + np.array([0.1, 0.0, 0.0]), None)])
+    assert len(tracks) == 1 and tracks[0].hits == 2
+    assert tracks[0].p_world[0] == pytest.approx(1.05)
+    # two bottles 0.25 m apart in one frame: two tracks
+    q = np.array([3.0, 0.0, 0.03])
+    update_tracks(
+        tracks, 0.2, [("can_330ml", q, None), ("can_330ml", q + np.array([0.25, 0.0, 0.0]), None)]
+    )
+    assert len(tracks) == 3
+    # a loaded item's track takes no more observations: a new sighting there is a new track
+    tracks[0].status = TrackStatus.LOADED
+    update_tracks(tracks, 0.3, [("bottle_500ml", p, None)])
+    assert len(tracks) == 4 and tracks[0].hits == 2

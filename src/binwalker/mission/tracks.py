@@ -44,13 +44,21 @@ def update_tracks(
     observations: list[tuple[str, np.ndarray, np.ndarray | None]],
     gate_m: float = 0.3,
     smoothing: float = 0.5,
+    duplicate_m: float = 0.12,
 ) -> list[Track]:
     """Associate world-frame observations (kind, p_world (3,), axis_world (3,) | None) with the
     nearest open track within `gate_m` [m] (ignoring height) and smooth it (exponential, weight
     `smoothing` on the new observation); start a new track otherwise. Returns the tracks that
-    were updated or created. Loaded/unloaded tracks are not updated (the item is in the bin)."""
+    were updated or created. Loaded/unloaded tracks are not updated (the item is in the bin).
+
+    One track takes one observation per frame; a second observation within `duplicate_m` of a
+    track already updated in this frame is the same item seen twice (two instance masks on one
+    bottle) and is dropped. It used to start a second track 3 cm from the first, which the
+    robot then tried to grasp three times after the item was already in the cabinet."""
     touched: list[Track] = []
     for kind, p, axis in observations:
+        if any(float(np.linalg.norm(tr.p_world[:2] - p[:2])) < duplicate_m for tr in touched):
+            continue
         best, best_d = None, gate_m
         for tr in tracks:
             if tr.status in (TrackStatus.LOADED, TrackStatus.UNLOADED) or tr in touched:

@@ -246,6 +246,11 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
             ItemTruth(
                 "f", "can_330ml", np.array([5.0, 3.0, 0.03]), t_in_cabinet=30.0, in_cabinet_now=True
             ),
+            # collected and unloaded with no track near where it lay (picked up beside another
+            # item, or moved before it was seen): a success, no failure
+            ItemTruth(
+                "g", "bottle_500ml", np.array([-3.0, 0.0, 0.03]), t_in_cabinet=80.0, in_station=True
+            ),
         ]
 
     def track(k, p, t_targeted, attempts, failure=None):
@@ -271,8 +276,9 @@ def test_item_reports_match_tracks_to_items_and_explain_failures() -> None:
         track(4, [5.0, 3.05, 0.03], 99.0, 3, "missed grasp 3 times"),
     ]
     reps = item_reports(FakeScorer(), tracks, has_station=True)
-    assert [r.collected for r in reps] == [True, True, False, False, True, True]
-    assert [r.unloaded for r in reps] == [True, False, False, False, False, False]
+    assert [r.collected for r in reps] == [True, True, False, False, True, True, True]
+    assert [r.unloaded for r in reps] == [True, False, False, False, False, False, True]
+    assert reps[6].failure is None and not reps[6].detected and reps[6].cycle_time_s is None
     # "f" went in at 30 s; the track matched to it was targeted at 99 s and failed: the report
     # says where the item is and gives no (negative) cycle time
     assert reps[5].failure == "still in the cabinet" and reps[5].cycle_time_s is None

@@ -119,10 +119,8 @@ def item_reports(
             if cycle < 0:  # the matched track was targeted after the item was in: not its own
                 cycle = None
         failure = None
-        if best is None:
-            failure = "never detected"
-        elif not collected:
-            failure = best.failure or "not collected"
+        if not collected:  # an item collected with no track of its own still succeeded
+            failure = "never detected" if best is None else (best.failure or "not collected")
         elif has_station and not unloaded:
             # collected: what matters is where it is now (a track's grasp failure may belong
             # to a later sighting of another item)

@@ -155,23 +155,15 @@ def test_unloading_chain_beside_the_station() -> None:
     import numpy as np
 
     from binwalker.manipulation.primitives import PrimitiveUnavailableError, make_primitive
-    from binwalker.manipulation.sim import apply_arm_targets
     from binwalker.mission.adapters import make_manipulator
     from binwalker.mission.controller import MissionController, map_from_scene
-    from binwalker.mission.tracks import Track, TrackStatus
     from binwalker.robot import constants as C
-    from binwalker.runtime.loop import Observer, RuntimeLoop
 
     sc = scn.builtin("tests/beside_station")
     scene = build_scene(sc.scene)
-    m = scene.model
-    d = mujoco.MjData(m)
-    scene.reset(d)
-    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, C.CABINET_INSIDE_SITE)
-    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.litter_names[0])
-    qa = m.jnt_qposadr[m.body_jntadr[body]]
-    d.qpos[qa : qa + 3] = d.site_xpos[site] + np.array([0.0, 0.0, 0.1])
-    legs = StandingLegs(m, scene.index)
+    d = mujoco.MjData(scene.model)
+    _drop_a_bottle_into_the_cabinet(scene, d)
+    legs = StandingLegs(scene.model, scene.index)
     legs.reset(d)
     manip, _ = make_manipulator(scene, -0.0125)
     world = map_from_scene(sc.scene.obstacles, sc.scene.station, sc.scene.robot)
@@ -182,22 +174,7 @@ def test_unloading_chain_beside_the_station() -> None:
         can_walk=False,
         walk_reason="no locomotion policy: cannot walk",
     )
-    tr = Track(
-        0, "bottle_500ml", np.zeros(3), None, 0.0, 0.0, np.zeros(3), status=TrackStatus.LOADED
-    )
-    mission.tracks.append(tr)
-    mission.carrying.append(tr)
-    scorer = Scorer(scene, d)
-    loop = RuntimeLoop(
-        m,
-        d,
-        scene.index,
-        legs,
-        mission,
-        arm_servo=apply_arm_targets,
-        observers=(Observer(0.1, lambda t, dd, lp: scorer.observe(t, dd)),),
-    )
-    loop.run(sc.time_limit_s)
+    scorer = _run_carrying_the_bottle(scene, d, legs, mission, sc.time_limit_s)
     assert scorer.items[0].t_in_cabinet is not None  # the set-up worked
     try:
         make_primitive("box-reaching", np.append(C.ARM_REST_Q, 0.0))
@@ -299,29 +276,17 @@ def test_the_shipped_policy_walks_to_the_station_and_unloads(start) -> None:
     The time limit is short, so the mission goes to unload at once."""
     import dataclasses
 
-    import numpy as np
-
-    from binwalker.manipulation.sim import apply_arm_targets
     from binwalker.mission.adapters import make_legs, make_manipulator
     from binwalker.mission.controller import MissionConfig, MissionController, map_from_scene
     from binwalker.mission.run import _limits_from_policy
-    from binwalker.mission.tracks import Track, TrackStatus
-    from binwalker.robot import constants as C
-    from binwalker.runtime.loop import Observer, RuntimeLoop
     from binwalker.world.scene import Pose2D
 
     pytest.importorskip("binwalker.manipulation.executor")
     base = scn.builtin("tests/beside_station")
     cfg = dataclasses.replace(base.scene, robot=Pose2D(*start), station=Pose2D(6.0, -2.2, 0.0))
     scene = build_scene(cfg)
-    m = scene.model
-    d = mujoco.MjData(m)
-    scene.reset(d)
-    mujoco.mj_forward(m, d)
-    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, C.CABINET_INSIDE_SITE)
-    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.litter_names[0])
-    qa = m.jnt_qposadr[m.body_jntadr[body]]
-    d.qpos[qa : qa + 3] = d.site_xpos[site] + np.array([0.0, 0.0, 0.1])
+    d = mujoco.MjData(scene.model)
+    _drop_a_bottle_into_the_cabinet(scene, d)
     legs, can_walk, why = make_legs(scene)
     if not can_walk:
         pytest.skip(why)
@@ -330,6 +295,37 @@ def test_the_shipped_policy_walks_to_the_station_and_unloads(start) -> None:
     world = map_from_scene(cfg.obstacles, cfg.station, cfg.robot)
     cfg_m = _limits_from_policy(MissionConfig(), legs)  # as `binwalker run` sets them
     mission = MissionController(world, manip, time_limit_s=70.0, can_walk=True, cfg=cfg_m)
+    scorer = _run_carrying_the_bottle(scene, d, legs, mission, 70.0)
+    seq = [r.target for r in mission.history]
+    assert seq[:2] == ["walk-to-station", "box-reaching"], mission.history[:3]
+    assert mission.fall_count == 0
+    assert scorer.items[0].in_station, "the bottle did not land in the station"
+
+
+def _drop_a_bottle_into_the_cabinet(scene, d) -> None:
+    """Reset `d` with the scene's first litter item just above the cabinet's inside (test
+    set-up: the item falls in during the first steps)."""
+    import numpy as np
+
+    from binwalker.robot import constants as C
+
+    m = scene.model
+    scene.reset(d)
+    mujoco.mj_forward(m, d)
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, C.CABINET_INSIDE_SITE)
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, scene.litter_names[0])
+    qa = m.jnt_qposadr[m.body_jntadr[body]]
+    d.qpos[qa : qa + 3] = d.site_xpos[site] + np.array([0.0, 0.0, 0.1])
+
+
+def _run_carrying_the_bottle(scene, d, legs, mission, t_end: float) -> Scorer:
+    """Run `mission` for `t_end` s believing it carries that bottle; returns the scorer."""
+    import numpy as np
+
+    from binwalker.manipulation.sim import apply_arm_targets
+    from binwalker.mission.tracks import Track, TrackStatus
+    from binwalker.runtime.loop import Observer, RuntimeLoop
+
     tr = Track(
         0, "bottle_500ml", np.zeros(3), None, 0.0, 0.0, np.zeros(3), status=TrackStatus.LOADED
     )
@@ -337,7 +333,7 @@ def test_the_shipped_policy_walks_to_the_station_and_unloads(start) -> None:
     mission.carrying.append(tr)
     scorer = Scorer(scene, d)
     loop = RuntimeLoop(
-        m,
+        scene.model,
         d,
         scene.index,
         legs,
@@ -346,8 +342,5 @@ def test_the_shipped_policy_walks_to_the_station_and_unloads(start) -> None:
         observers=(Observer(0.1, lambda t, dd, lp: scorer.observe(t, dd)),),
         ground_z=scene.ground_height,
     )
-    loop.run(70.0)
-    seq = [r.target for r in mission.history]
-    assert seq[:2] == ["walk-to-station", "box-reaching"], mission.history[:3]
-    assert mission.fall_count == 0
-    assert scorer.items[0].in_station, "the bottle did not land in the station"
+    loop.run(t_end)
+    return scorer

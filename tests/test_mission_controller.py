@@ -578,3 +578,27 @@ def test_after_unloading_the_robot_steps_away_from_the_box_before_turning() -> N
     assert mission.state == S.SEARCH
     gap = float(box.signed_distance(np.array([kin.x]), np.array([kin.y]))[0])
     assert gap >= mission.cfg.station_leave_m - 0.05
+
+
+def test_a_search_interrupted_on_its_way_to_a_viewpoint_walks_on_to_it() -> None:
+    """Leaving the search (to grasp, to unload) clears the walk goal; back in the search, the
+    robot walks on to the unseen region's viewpoint instead of standing still until the time
+    limit (hard_02 with the kinematic base: 65 s standing beside the box)."""
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    mission = MissionController(world, FakeManipulator(), time_limit_s=400.0, can_walk=True)
+    mission._visited = [True] * len(mission.route)  # the route is done: viewpoints next
+    kin = KinematicWorld([], Pose2D())
+    for _ in range(50):
+        act = mission.tick(kin.proprio())
+        kin.step(act.base.vx, act.base.vy, act.base.wz)
+    assert mission._gap is not None and mission._path_goal is not None
+    view = mission._gap[:3]
+    mission._enter_search(kin.proprio())  # what re-entering the search does to the goal
+    assert mission._path_goal is None
+    x0, y0 = kin.x, kin.y
+    act = mission.tick(kin.proprio())
+    assert mission._path_goal == view and act.base.vx > 0.0
+    for _ in range(50):
+        kin.step(act.base.vx, act.base.vy, act.base.wz)
+        act = mission.tick(kin.proprio())
+    assert math.hypot(kin.x - x0, kin.y - y0) > 0.2

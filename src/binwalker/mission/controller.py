@@ -992,6 +992,8 @@ class MissionController:
                     continue
                 self._gap = (*view, region)
                 self._set_goal(view)
+            elif self._path_goal is None:  # the search was left (to grasp, to unload) and
+                self._set_goal(self._gap[:3])  # re-entered: walk on to the same viewpoint
             twist = self._follow(pose, self.grid, final_tol=0.25, yaw_tol=0.2)
             if self._blocked is None and not self._arrived:
                 return twist

@@ -242,10 +242,13 @@ class MissionController:
         prints = list(world.footprints)
         self.grid: OccupancyGrid = build_grid(prints, world.bounds, inflation=self.cfg.inflation)
         station_prints = [p for p in prints if not self._is_station(p)]
+        # the station box's footprint (None without a station), looked up once
+        self._station_fp = next((p for p in prints if self._is_station(p)), None)
         grid = build_grid(station_prints, world.bounds, inflation=self.cfg.inflation)
         approach = build_grid(station_prints, world.bounds, inflation=self.cfg.inflation)
         if world.station is not None:
-            st = next(p for p in prints if self._is_station(p))
+            st = self._station_fp
+            assert st is not None
             near = build_grid([st], world.bounds, inflation=self.cfg.station_inflation)
             grid.occupied |= near.occupied
             clear = build_grid([st], world.bounds, inflation=self.cfg.station_clearance)
@@ -301,10 +304,7 @@ class MissionController:
         update_tracks(self.tracks, proprio.t, obs, gate_m=self.cfg.track_gate_m)
 
     def _in_station(self, p_world: np.ndarray) -> bool:
-        st = self.world.station
-        if st is None:
-            return False
-        fp = next((f for f in self.world.footprints if self._is_station(f)), None)
+        fp = self._station_fp
         return fp is not None and float(fp.signed_distance(p_world[0], p_world[1])) < 0.05
 
     def tick(self, proprio: Proprio) -> Actuation:
@@ -930,7 +930,7 @@ class MissionController:
     def _leave_station(self, pose: Pose2D) -> Twist | None:
         """Within `station_leave_m` of the station box: a step straight away from it (no
         turn), else None."""
-        fp = next((f for f in self.world.footprints if self._is_station(f)), None)
+        fp = self._station_fp
         if fp is None:
             return None
         sd = float(fp.signed_distance(pose.x, pose.y))

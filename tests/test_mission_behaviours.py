@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from binwalker.mission.behaviours import (
+    Coverage,
+    ViewPlanner,
     approach_pose,
-    search_route,
     servo_to_item,
     unloading_pose,
 )
@@ -59,21 +60,7 @@ def test_servo_stops_in_the_workspace_and_never_creeps() -> None:
     assert tw.vx == lim.vx
 
 
-def test_search_route_is_a_free_boustrophedon_from_the_start_corner() -> None:
-    obs = [Obstacle("picnic_table", 2.5, 1.8, 0.0), Obstacle("bench", 2.0, -1.5, 0.0)]
-    prints = footprints(obs, None)
-    grid = build_grid(prints, BOUNDS)
-    route = search_route(prints, BOUNDS, (0.0, 0.0), grid, spacing=1.6)
-    assert len(route) > 8 and all(grid.is_free(*p) for p in route)
-    ys = sorted({round(p[1], 6) for p in route})
-    assert np.allclose(np.diff(ys), 1.6)
-    first_row = [p for p in route if math.isclose(p[1], route[0][1])]
-    assert len(first_row) >= 2
-
-
-def test_coverage_marks_the_camera_footprint_and_finds_gaps() -> None:
-    from binwalker.mission.behaviours import Coverage
-
+def test_coverage_marks_the_camera_footprint() -> None:
     cov = Coverage((0.0, 6.0, -3.0, 3.0), footprints([Obstacle("bench", 3.0, 2.0, 0.0)], None))
     assert cov.fraction_seen() == 0.0
     cov.mark_view(0.0, 0.0, 0.0)  # looking along +x from the origin
@@ -81,13 +68,49 @@ def test_coverage_marks_the_camera_footprint_and_finds_gaps() -> None:
     assert seen_x.min() >= 0.7 - 1e-9 and seen_x.max() <= 2.2 + 1e-9
     assert np.all(np.abs(cov.py[cov.seen]) <= np.tan(0.42) * cov.px[cov.seen] + 1e-9)
     assert not cov.candidate[np.isclose(cov.px, 3.0) & np.isclose(cov.py, 2.0)].any()
-    gaps = cov.gaps(min_cells=6)
-    assert gaps and all(not (g[2] & cov.seen).any() for g in gaps)
     for y in np.arange(-3.0, 3.01, 0.5):
         for x in np.arange(-2.0, 6.01, 0.5):
             for yaw in np.linspace(-np.pi, np.pi, 12, endpoint=False):
                 cov.mark_view(x, y, yaw)
-    assert cov.fraction_seen() == 1.0 and cov.gaps() == []
+    assert cov.fraction_seen() == 1.0 and not cov.unseen.any()
+
+
+def _view_planner() -> tuple[Coverage, ViewPlanner, object]:
+    obs = [Obstacle("picnic_table", 2.5, 1.8, 0.0), Obstacle("bench", 2.0, -1.5, 0.0)]
+    prints = footprints(obs, None)
+    grid = build_grid(prints, BOUNDS, inflation=0.55)
+    cov = Coverage((-1.0, 5.0, -3.0, 3.0), prints)
+    return cov, ViewPlanner(cov, grid), grid
+
+
+def test_view_planner_looks_everywhere_from_free_poses_then_says_it_is_done() -> None:
+    cov, views, grid = _view_planner()
+    x, y, yaw, n = 0.0, 0.0, 0.0, 0
+    while (v := views.next_view(x, y, yaw)) is not None:
+        assert grid.is_free(v.x, v.y) and v.gain >= 6 and v.cost_s > 0.0
+        assert v.gain == views.gain(v)
+        cov.mark_view(v.x, v.y, v.yaw)
+        x, y, yaw, n = v.x, v.y, v.yaw, n + 1
+        assert n < 100
+    assert cov.fraction_seen() > 0.9
+    # what is left unseen is in patches no view shows 6 cells of
+    unseen = cov.unseen.ravel()[views._cand].astype(np.float32)
+    assert (views.masks @ unseen).max() < 6
+
+
+def test_view_planner_prefers_a_near_view_to_an_equal_far_one() -> None:
+    cov, views, _ = _view_planner()
+    cov.seen[:] = True
+    patches = []
+    for cx, cy in ((1.75, 0.0), (-0.25, -2.5)):  # two unseen patches of 3 x 3 cells
+        patches.append((np.abs(cov.px - cx) < 0.3) & (np.abs(cov.py - cy) < 0.3))
+        cov.seen[patches[-1]] = False
+    for x, y, yaw, near, far in ((0.0, 0.0, 0.0, 0, 1), (-0.2, -0.5, -math.pi / 2, 1, 0)):
+        v = views.next_view(x, y, yaw)
+        assert v is not None and v.gain >= 6
+        shown = cov.view(v.x, v.y, v.yaw)
+        assert shown[patches[near]].any() and not shown[patches[far]].any(), (x, y, v)
+        assert math.hypot(v.x - x, v.y - y) < 0.8
 
 
 def test_tracks_smooth_one_item_and_drop_a_second_mask_of_it_in_the_same_frame() -> None:

@@ -11,6 +11,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from binwalker.mission.behaviours import View
 from binwalker.mission.controller import MissionController, map_from_scene
 from binwalker.mission.interfaces import GRASP_PHASES, ArmGoal, ArmMotion, ItemEstimate, Proprio
 from binwalker.mission.planner import in_frame
@@ -315,8 +316,8 @@ def test_every_shipped_map_is_searched_and_cleared_by_the_logic() -> None:
         assert statuses.count(TrackStatus.UNLOADED) == len(sc.scene.litter), sc.name
 
 
-def test_a_stuck_base_skips_search_waypoints_instead_of_freezing() -> None:
-    """Regression: a stalled walk in the search must skip the waypoint, not stop for good."""
+def test_a_stuck_base_gives_search_views_up_instead_of_freezing() -> None:
+    """Regression: a stalled walk in the search must give the viewpoint up, not stop for good."""
     from binwalker.mission.controller import MissionConfig
 
     world = map_from_scene(OBSTACLES, STATION, Pose2D())
@@ -326,7 +327,7 @@ def test_a_stuck_base_skips_search_waypoints_instead_of_freezing() -> None:
     kin = KinematicWorld([], Pose2D())
     kin.step = lambda vx, vy, wz, dt=0.02: setattr(kin, "t", kin.t + dt)  # never moves
     _run(mission, kin, None, 400.0)
-    assert mission.state == S.DONE and all(mission._visited)
+    assert mission.state == S.DONE and mission._search_done and mission.views_visited == 0
     assert kin.t < 0.5 * 400.0
 
 
@@ -431,14 +432,24 @@ def test_between_rankings_the_walk_estimate_replans_only_the_best_side() -> None
     assert len(calls) == 1 and mission._walk_est[3] == 10.5
 
 
-def test_a_search_waypoint_needing_two_unsticks_is_skipped() -> None:
-    """Pressed against something unmapped on the way to a search waypoint: after
-    `skip_after_unsticks` back-offs the waypoint is given up (not after the 25 s stall)."""
+def _set_view(mission: MissionController, x: float, y: float, yaw: float) -> View:
+    view = View(x, y, yaw, 0, 0.0)
+    view = View(x, y, yaw, mission.views.gain(view), 0.0)
+    mission._view, mission._view_gain0 = view, view.gain
+    return view
+
+
+def test_a_search_view_needing_two_unsticks_is_given_up() -> None:
+    """Pressed against something unmapped on the way to a search viewpoint: after
+    `skip_after_unsticks` back-offs the view is given up (not after the 25 s stall), its
+    cells counted as looked at so that it is not chosen again."""
     mission, kin, _ = _behind_an_invisible_wall()
     cfg = mission.cfg
-    mission.route, mission._visited = [(3.0, 0.0), (-0.5, -1.0)], [False, False]
+    view = _set_view(mission, 3.0, 0.0, 0.0)
+    assert view.gain > 20
     _run(mission, kin, None, 15.0)
-    assert mission._visited[0], "the unreachable waypoint is still pending"
+    assert mission._view != view, "the unreachable view is still pending"
+    assert mission.views.gain(view) == 0
     assert mission.unstick_count >= cfg.skip_after_unsticks
 
 
@@ -518,12 +529,12 @@ def test_a_slow_turn_in_place_is_progress_not_a_reason_to_unstick() -> None:
     mission = MissionController(
         world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
     )
-    mission.route, mission._visited = [(3.0, 0.0)], [False]
-    kin = KinematicWorld([], Pose2D(0.0, 0.0, math.pi))  # the waypoint is behind
+    view = _set_view(mission, 3.0, 0.0, 0.0)
+    kin = KinematicWorld([], Pose2D(0.0, 0.0, math.pi))  # the viewpoint is behind
     step = kin.step
     kin.step = lambda vx, vy, wz, dt=0.02: step(vx, vy, float(np.clip(wz, -0.1, 0.1)), dt)
     _run(mission, kin, None, 35.0)
-    assert mission.unstick_count == 0 and not mission._visited[0]
+    assert mission.unstick_count == 0 and mission._view == view
 
 
 def test_the_last_stretch_keeps_off_the_box_then_side_steps_onto_the_pose() -> None:
@@ -586,13 +597,13 @@ def test_a_search_interrupted_on_its_way_to_a_viewpoint_walks_on_to_it() -> None
     limit (hard_02 with the kinematic base: 65 s standing beside the box)."""
     world = map_from_scene(OBSTACLES, STATION, Pose2D())
     mission = MissionController(world, FakeManipulator(), time_limit_s=400.0, can_walk=True)
-    mission._visited = [True] * len(mission.route)  # the route is done: viewpoints next
     kin = KinematicWorld([], Pose2D())
     for _ in range(50):
         act = mission.tick(kin.proprio())
         kin.step(act.base.vx, act.base.vy, act.base.wz)
-    assert mission._gap is not None and mission._path_goal is not None
-    view = mission._gap[:3]
+    assert mission._view is not None and mission._path_goal is not None
+    v = mission._view
+    view = (v.x, v.y, v.yaw)
     mission._enter_search(kin.proprio())  # what re-entering the search does to the goal
     assert mission._path_goal is None
     x0, y0 = kin.x, kin.y

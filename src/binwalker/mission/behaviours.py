@@ -1,5 +1,6 @@
-"""Walking behaviours as pure functions on the prior map: the search route, the pose to grasp
-an item from, the unloading pose beside the station, and the final servo onto an item.
+"""Walking behaviours on the prior map: the pose to grasp an item from, the unloading pose
+beside the station, the final servo onto an item, and the search (what the camera has seen,
+`Coverage`, and where to look next, `ViewPlanner`).
 
 World frame: x, y [m], yaw [rad]; base frame: x forward, y left.
 """
@@ -8,6 +9,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -17,41 +19,10 @@ from binwalker.mission.planner import (
     Twist,
     VelocityLimits,
     at_least,
+    line_free,
     wrap,
 )
 from binwalker.world.scene import STATION_SIZE, Pose2D
-
-
-def search_route(
-    prints: Sequence[Footprint],
-    bounds: tuple[float, float, float, float],
-    start: tuple[float, float],
-    grid: OccupancyGrid,
-    spacing: float = 1.6,
-    margin: float = 0.8,
-    step: float = 1.2,
-) -> list[tuple[float, float]]:
-    """Waypoints [m] of a boustrophedon sweep over the search area: the bounding box of the
-    map's objects and the start grown by `margin` (inside `bounds` less 0.6 m), rows `spacing`
-    apart, points `step` apart, free cells only, starting at the corner nearest `start`.
-
-    Walking along a row, the forward camera (ground from ~0.6 to ~2.5 m ahead, +-27 deg) covers
-    a band about as wide as the row spacing."""
-    xmin, xmax, ymin, ymax = search_area(prints, bounds, start, margin)
-    xs = np.arange(xmin, xmax + 1e-9, step)
-    ys = np.arange(ymin, ymax + 1e-9, spacing)
-    if len(xs) == 0 or len(ys) == 0:
-        return []
-    if abs(ys[-1] - start[1]) < abs(ys[0] - start[1]):
-        ys = ys[::-1]
-    if abs(xs[-1] - start[0]) < abs(xs[0] - start[0]):
-        xs = xs[::-1]
-    route = []
-    for r, y in enumerate(ys):
-        for x in xs if r % 2 == 0 else xs[::-1]:
-            if grid.is_free(float(x), float(y)):
-                route.append((float(x), float(y)))
-    return route
 
 
 def approach_pose(
@@ -170,12 +141,16 @@ class Coverage:
         self.seen = np.zeros(self.px.shape, bool)
         self.r_min, self.r_max, self.half_fov = r_min, r_max, half_fov
 
-    def mark_view(self, x: float, y: float, yaw: float) -> None:
+    def view(self, x: float, y: float, yaw: float) -> np.ndarray:
+        """The cells inside the camera's ground footprint from base pose (x, y, yaw)."""
         dx, dy = self.px - x, self.py - y
         r = np.hypot(dx, dy)
         bearing = np.arctan2(dy, dx) - yaw
         bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
-        self.seen |= (r >= self.r_min) & (r <= self.r_max) & (np.abs(bearing) <= self.half_fov)
+        return (r >= self.r_min) & (r <= self.r_max) & (np.abs(bearing) <= self.half_fov)
+
+    def mark_view(self, x: float, y: float, yaw: float) -> None:
+        self.seen |= self.view(x, y, yaw)
 
     @property
     def unseen(self) -> np.ndarray:
@@ -185,16 +160,122 @@ class Coverage:
         n = int(self.candidate.sum())
         return 1.0 if n == 0 else float((self.candidate & self.seen).sum()) / n
 
-    def gaps(self, min_cells: int = 6) -> list[tuple[float, float, np.ndarray]]:
-        """Unseen candidate regions of at least `min_cells` cells: (x, y) centroid [m] and the
-        region's boolean mask, largest first."""
-        from scipy import ndimage
 
-        labels, n = ndimage.label(self.unseen)
-        out = []
-        for k in range(1, n + 1):
-            m = labels == k
-            if int(m.sum()) >= min_cells:
-                out.append((float(self.px[m].mean()), float(self.py[m].mean()), m))
-        out.sort(key=lambda g: -int(g[2].sum()))
-        return out
+@dataclass(frozen=True)
+class View:
+    """A viewpoint: base pose (x, y, yaw) [m, rad], the unseen cells it shows (`gain`) and
+    the estimated time to walk and turn there [s]."""
+
+    x: float
+    y: float
+    yaw: float
+    gain: int
+    cost_s: float
+
+
+class ViewPlanner:
+    """Next-best-view search over a `Coverage` map.
+
+    Viewpoints are the free nodes of a lattice (`spacing` [m], robot centres on the inflated
+    `grid`) times `headings` directions; each view covers the cells of the camera's ground
+    footprint from there. The next view maximises the unseen candidate cells it shows per
+    second of getting there: the lattice path length (all pairs, on the 8-connected lattice
+    whose edges are free straight lines) at `speed`, the turn toward the first leg while
+    walking at `turn_rate`, the turn onto the view's heading in place at `turn_in_place_rate`,
+    and `overhead_s`. A fixed sweep walked its rows end to end, turned at each row's end and
+    walked back past tables it had already seen; this picks whatever is still unseen and
+    cheap to look at, and says when nothing is left (`next_view` returns None)."""
+
+    def __init__(
+        self,
+        coverage: Coverage,
+        grid: OccupancyGrid,
+        spacing: float = 0.5,
+        headings: int = 12,
+        speed: float = 0.3,
+        turn_rate: float = 0.25,
+        turn_in_place_rate: float = 0.2,
+        overhead_s: float = 2.0,
+    ) -> None:
+        from scipy.sparse import coo_matrix
+        from scipy.sparse.csgraph import shortest_path
+
+        self.coverage, self.grid = coverage, grid
+        self.speed, self.turn_rate = speed, turn_rate
+        self.turn_in_place_rate, self.overhead_s = turn_in_place_rate, overhead_s
+        self.spacing = spacing
+        x0, x1 = float(coverage.xs[0]), float(coverage.xs[-1])
+        y0, y1 = float(coverage.ys[0]), float(coverage.ys[-1])
+        pts = [
+            (float(x), float(y))
+            for y in np.arange(y0, y1 + 1e-9, spacing)
+            for x in np.arange(x0, x1 + 1e-9, spacing)
+            if grid.is_free(float(x), float(y))
+        ]
+        self.nodes = np.array(pts, float).reshape(-1, 2)
+        n = len(self.nodes)
+        rows, cols, w = [], [], []
+        for i in range(n):
+            for j in range(i + 1, n):
+                d = float(np.hypot(*(self.nodes[j] - self.nodes[i])))
+                if d <= 1.5 * spacing and line_free(grid, pts[i], pts[j]):
+                    rows.append(i)
+                    cols.append(j)
+                    w.append(d)
+        graph = coo_matrix((w, (rows, cols)), shape=(n, n)).tocsr()
+        self.dist = shortest_path(graph, directed=False) if n else np.zeros((0, 0))
+        self.yaws = np.array([wrap(2 * math.pi * k / headings) for k in range(headings)])
+        cand = coverage.candidate.ravel()
+        self._cand = cand
+        masks = np.zeros((n * headings, int(cand.sum())), np.float32)
+        for i, (x, y) in enumerate(pts):
+            for k, yaw in enumerate(self.yaws):
+                masks[i * headings + k] = coverage.view(x, y, float(yaw)).ravel()[cand]
+        self.masks = masks
+
+    def _distances(self, x: float, y: float) -> np.ndarray:
+        """Walking distance [m] from (x, y) to every node: through a nearby node in free
+        straight line (1.5 x the straight line where none is)."""
+        d0 = np.hypot(self.nodes[:, 0] - x, self.nodes[:, 1] - y)
+        best = 1.5 * d0
+        for k in np.argsort(d0)[:6]:
+            if d0[k] > 2 * self.spacing:
+                break
+            if line_free(self.grid, (x, y), (float(self.nodes[k, 0]), float(self.nodes[k, 1]))):
+                best = np.minimum(best, d0[k] + self.dist[k])
+        return best
+
+    def gain(self, view: View) -> int:
+        """Unseen candidate cells the view still shows."""
+        return int((self.coverage.view(view.x, view.y, view.yaw) & self.coverage.unseen).sum())
+
+    def next_view(self, x: float, y: float, yaw: float, min_cells: int = 6) -> View | None:
+        """The best view from the robot at (x, y, yaw); None if no view shows `min_cells`
+        unseen cells (the search is done)."""
+        if len(self.nodes) == 0:
+            return None
+        unseen = self.coverage.unseen.ravel()[self._cand].astype(np.float32)
+        gains = (self.masks @ unseen).reshape(len(self.nodes), len(self.yaws))
+        if gains.max() < min_cells:
+            return None
+        dist = self._distances(x, y)
+        dx, dy = self.nodes[:, 0] - x, self.nodes[:, 1] - y
+        bearing = np.where(np.hypot(dx, dy) > 0.3, np.arctan2(dy, dx), yaw)
+        first = np.abs((bearing - yaw + np.pi) % (2 * np.pi) - np.pi)
+        last = np.abs((self.yaws[None, :] - bearing[:, None] + np.pi) % (2 * np.pi) - np.pi)
+        cost = (
+            (dist / self.speed + first / self.turn_rate)[:, None]
+            + last / self.turn_in_place_rate
+            + self.overhead_s
+        )
+        score = np.where(gains >= min_cells, gains / cost, -1.0)
+        i, k = np.unravel_index(int(np.argmax(score)), score.shape)
+        if not np.isfinite(cost[i, k]):
+            return None
+        return View(
+            float(self.nodes[i, 0]),
+            float(self.nodes[i, 1]),
+            float(self.yaws[k]),
+            int(gains[i, k]),
+            float(cost[i, k]),
+        )

@@ -22,9 +22,10 @@ import numpy as np
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.mission.behaviours import (
     Coverage,
+    View,
+    ViewPlanner,
     approach_pose,
     search_area,
-    search_route,
     servo_to_item,
     unloading_pose,
     unloading_poses,
@@ -117,16 +118,19 @@ class MissionConfig:
     # 0.33 m + 0.12 m) until the final straight approach: with only `station_inflation` the
     # path cut past the box's corner and the robot's nose pushed against its wall for 25 s
     station_clearance: float = 0.45
-    search_spacing: float = 1.6  # distance between the search route's rows
     search_margin: float = 0.8  # search area: bounding box of the map's objects grown by this
-    max_gap_visits: int = 8  # after the route: viewpoints to look at areas still unseen
-    gap_min_cells: int = 6  # unseen regions smaller than this (0.25 m cells) are ignored
-    waypoint_tol: float = 0.6  # passing this close to a search waypoint visits it
+    # next-best-view search (`ViewPlanner`): lattice of viewpoints, views showing fewer unseen
+    # 0.25 m cells than `view_min_cells` are not worth walking to (the search is then done)
+    view_spacing: float = 0.5
+    view_headings: int = 12
+    view_min_cells: int = 6
+    # a view is dropped once the walk there has shown all but this share of its cells
+    view_keep_fraction: float = 0.25
     stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
     unstick_s: float = 6.0  # no progress for this long, far from the goal: back off and replan
     unstick_backup_s: float = 1.5  # how long to walk backwards when unsticking
     unstick_speed: float = 0.25  # [m/s]
-    skip_after_unsticks: int = 2  # a search waypoint needing this many unsticks is skipped
+    skip_after_unsticks: int = 2  # a search viewpoint needing this many unsticks is skipped
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
     station_approach_m: float = 1.4  # final straight walk onto the unloading pose
@@ -255,24 +259,24 @@ class MissionController:
             approach.occupied |= clear.occupied
         self.station_grid = grid  # where the robot may stand: beside the box
         self.approach_grid = approach  # how it walks there: clear of the box
-        self.route = search_route(
-            world.footprints,
-            world.bounds,
-            (world.start.x, world.start.y),
-            self.grid,
-            self.cfg.search_spacing,
-            self.cfg.search_margin,
-        )
         self._station_pose: Pose2D | None = None
-        self._visited = [False] * len(self.route)
         start = (world.start.x, world.start.y)
         self.coverage = Coverage(
             search_area(world.footprints, world.bounds, start, self.cfg.search_margin),
             world.footprints,
         )
-        self._gap: tuple[float, float, float, np.ndarray] | None = None  # viewpoint + region
-        self._gap_visits = 0
-        self._wp: int | None = None  # index of the waypoint being walked to
+        lim = self.cfg.limits
+        self.views = ViewPlanner(
+            self.coverage,
+            self.grid,
+            spacing=self.cfg.view_spacing,
+            headings=self.cfg.view_headings,
+            speed=0.8 * lim.vx,
+        )
+        self._view: View | None = None  # the viewpoint being walked to
+        self._view_gain0 = 0  # its unseen cells when it was chosen
+        self.views_visited = 0
+        self._search_done = False  # no view left worth walking to
         if not can_walk:
             self.notes.append(self.walk_reason)
         if manipulator is None:
@@ -436,11 +440,7 @@ class MissionController:
             return self.operator.finished(pr.t)
         if not self.can_walk:  # it can only look from where it stands, each time it searches
             return self.state == S.SEARCH and pr.t - self.t_state >= self.cfg.look_s
-        if not all(self._visited):
-            return False
-        return self._gap is None and (
-            self._gap_visits >= self.cfg.max_gap_visits or not self._next_gap_exists()
-        )
+        return self._search_done
 
     def _time_to_unload(self, pr: Proprio) -> bool:
         if self.world.station is None or not self.carrying:
@@ -889,7 +889,7 @@ class MissionController:
             away = self._leave_station(pose)
             if away is not None:
                 return away
-        if self.state == S.SEARCH:  # a blocked search waypoint is skipped, not a dead end
+        if self.state == S.SEARCH:  # a blocked search viewpoint is given up, not a dead end
             return self._walk_search(pr, pose)
         if self._blocked is not None:
             return Twist()
@@ -950,58 +950,45 @@ class MissionController:
         return Twist(speed * bx, speed * by, 0.0)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
-        """Walk the search route in order (rows swept back and forth, facing along them so
-        the camera covers the row's band; an unreachable waypoint is skipped), then visit
-        viewpoints facing the regions the camera has not seen yet."""
-        for _ in range(len(self.route)):
-            k = next((i for i, v in enumerate(self._visited) if not v), None)
-            if k is None:
-                return self._walk_gaps(pose)
-            wx, wy = self.route[k]
-            if math.hypot(wx - pose.x, wy - pose.y) < self.cfg.waypoint_tol:
-                self._visited[k] = True
-                self._set_goal(None)
-                continue
-            if self._path_goal is None or self._wp != k:
-                self._wp = k
-                self._set_goal((wx, wy, None))
-            twist = self._follow(pose, self.grid, final_tol=self.cfg.waypoint_tol)
-            if self._blocked is None and self._goal_unsticks < self.cfg.skip_after_unsticks:
-                return twist
-            self._blocked = None  # waypoint unreachable or stalled: skip it
-            self._visited[k] = True
-            self._set_goal(None)
-        return Twist()
-
-    def _next_gap_exists(self) -> bool:
-        return bool(self.coverage.gaps(self.cfg.gap_min_cells))
-
-    def _walk_gaps(self, pose: Pose2D) -> Twist:
-        for _ in range(self.cfg.max_gap_visits + 1):
-            if self._gap is None:
-                if self._gap_visits >= self.cfg.max_gap_visits:
+        """Walk to the next best view (`ViewPlanner`: most unseen ground per second of walking
+        and turning), look, choose again; a view the walk has already shown is dropped on the
+        way, and one that cannot be reached (no path, stalled, `skip_after_unsticks` back-offs)
+        is given up with its cells. No view left: the search is done."""
+        cfg = self.cfg
+        for _ in range(8):
+            v = self._view
+            if v is None:
+                v = self.views.next_view(pose.x, pose.y, pose.yaw, cfg.view_min_cells)
+                if v is None:
+                    self._search_done = True
                     return Twist()
-                gaps = self.coverage.gaps(self.cfg.gap_min_cells)
-                if not gaps:
-                    return Twist()
-                gx, gy, region = min(gaps, key=lambda g: math.hypot(g[0] - pose.x, g[1] - pose.y))
-                view = approach_pose((gx, gy), (pose.x, pose.y), 1.3, self.grid)
-                self._gap_visits += 1
-                if view is None:
-                    self.coverage.seen |= region  # no free viewpoint: give the region up
-                    continue
-                self._gap = (*view, region)
-                self._set_goal(view)
+                self._view, self._view_gain0 = v, v.gain
+                self._set_goal((v.x, v.y, v.yaw))
             elif self._path_goal is None:  # the search was left (to grasp, to unload) and
-                self._set_goal(self._gap[:3])  # re-entered: walk on to the same viewpoint
+                self._set_goal((v.x, v.y, v.yaw))  # re-entered: walk on to the same view
+            gain = self.views.gain(v)
+            if gain < max(cfg.view_min_cells, cfg.view_keep_fraction * self._view_gain0):
+                self._drop_view(seen=False)  # the walk there has shown it
+                continue
             twist = self._follow(pose, self.grid, final_tol=0.25, yaw_tol=0.2)
-            if self._blocked is None and not self._arrived:
+            if self._arrived:
+                self.views_visited += 1
+                self._drop_view(seen=True)
+                continue
+            if self._blocked is None and self._goal_unsticks < cfg.skip_after_unsticks:
                 return twist
-            self._blocked = None
-            self.coverage.seen |= self._gap[3]  # looked at it (or cannot get there)
-            self._gap = None
-            self._set_goal(None)
+            self._blocked = None  # unreachable or stalled: give the view's cells up
+            self._drop_view(seen=True)
         return Twist()
+
+    def _drop_view(self, seen: bool) -> None:
+        """Forget the current view; `seen`: count its cells as looked at (arrived there, or
+        cannot get there), so that it is not chosen again."""
+        v = self._view
+        if v is not None and seen:
+            self.coverage.seen |= self.coverage.view(v.x, v.y, v.yaw)
+        self._view = None
+        self._set_goal(None)
 
     def _walk_approach(self, pr: Proprio, pose: Pose2D) -> Twist:
         assert self.target is not None

@@ -207,6 +207,33 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     assert abs(rel[0]) <= cfg.station_tol + 0.02
 
 
+def test_an_item_just_behind_a_bench_is_approached_round_it_not_through_it() -> None:
+    """hard_02: a crushed bottle 0.14 m behind a bench, 1 m ahead. The final servo (straight
+    at the item, not on the map) used to start within 1.1 m and pushed the robot into the
+    bench; it now starts only where its straight walk is clear, and the robot goes round."""
+    from binwalker.mission.planner import footprints
+
+    bench = Obstacle("bench", 1.2, 0.0, math.pi / 2)  # across the way, x 0.99-1.41
+    world_map = map_from_scene((bench,), None, Pose2D())
+    manip = FakeManipulator()
+    mission = MissionController(world_map, manip, time_limit_s=120.0, can_walk=True)
+    kin = KinematicWorld([(1.55, 0.0)], Pose2D())
+    (fp,) = footprints([bench], None)
+    closest, k = math.inf, 0
+    while kin.t < 120.0 and not mission.finished:
+        pr = kin.proprio()
+        if k % 4 == 0 and mission.wants_perception:
+            mission.on_detections(pr, None, kin.detections(pr))
+        act = mission.tick(pr)
+        kin.step(act.base.vx, act.base.vy, act.base.wz)
+        closest = min(closest, float(fp.signed_distance(np.array(kin.x), np.array(kin.y))))
+        k += 1
+        if mission.tracks and mission.tracks[0].status == TrackStatus.LOADED:
+            break
+    assert mission.tracks and mission.tracks[0].status == TrackStatus.LOADED
+    assert closest > 0.25, f"the base centre came within {closest:.2f} m of the bench"
+
+
 def test_a_target_remembered_from_a_while_ago_is_approached_not_dropped_at_once() -> None:
     """A track last seen 10 s ago (over detection_lost_s, under 4x it) becomes the target:
     the approach gets a fresh detection_lost_s to see it again instead of losing it at once."""

@@ -92,6 +92,11 @@ class MissionConfig:
     grasp_x: float = 0.65  # where the approach puts the item, base frame x
     workspace_x: tuple[float, float] = (0.57, 0.75)  # grasp workspace on the ground, base x
     workspace_y: float = 0.08  # |base y| of the item
+    # the final servo walks straight at the item only where that stretch keeps the base centre
+    # this far from every footprint (half-width 0.19 m + margin) and the nose off them; else
+    # the robot walks the grid to a free approach pose (hard_02: a crushed bottle 0.14 m
+    # behind a bench, and the servo pushed the robot into the bench's near side for 20 s)
+    servo_clearance: float = 0.3
     settle_speed: float = 0.05  # base speed [m/s] below which the base counts as settled
     settle_s: float = 0.5
     detection_lost_s: float = 6.0
@@ -258,6 +263,7 @@ class MissionController:
             clear = build_grid([st], world.bounds, inflation=self.cfg.station_clearance)
             approach.occupied |= clear.occupied
         self.station_grid = grid  # where the robot may stand: beside the box
+        self.servo_grid = build_grid(prints, world.bounds, inflation=self.cfg.servo_clearance)
         self.approach_grid = approach  # how it walks there: clear of the box
         self._station_pose: Pose2D | None = None
         start = (world.start.x, world.start.y)
@@ -995,7 +1001,7 @@ class MissionController:
         p = self._target_base(pr)
         dist = math.hypot(p[0], p[1])
         lim = self.cfg.limits
-        if dist < self._standoff + 0.45:
+        if dist < self._standoff + 0.45 and self._servo_free(pose):
             return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
         if self._path_goal is None:
             goal = self._approach_goal(pr)
@@ -1004,6 +1010,20 @@ class MissionController:
                 return Twist()
             self._set_goal(goal)
         return self._follow(pose, self.grid)
+
+    def _servo_free(self, pose: Pose2D) -> bool:
+        """Whether the straight walk to the point `standoff` short of the target keeps clear
+        of the map (`servo_clearance`), with the nose (0.4 m ahead there) off the footprints."""
+        assert self.target is not None
+        tx, ty = float(self.target.p_world[0]), float(self.target.p_world[1])
+        d = math.hypot(tx - pose.x, ty - pose.y)
+        if d < 1e-6:
+            return False
+        ux, uy = (tx - pose.x) / d, (ty - pose.y) / d
+        end = (tx - self._standoff * ux, ty - self._standoff * uy)
+        nose = (end[0] + 0.4 * ux, end[1] + 0.4 * uy)
+        grid = self.servo_grid
+        return line_free(grid, (pose.x, pose.y), end) and grid.clearance_at(*nose) > 0.05
 
     _arrived = False
 

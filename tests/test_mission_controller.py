@@ -251,6 +251,25 @@ def test_a_target_remembered_from_a_while_ago_is_approached_not_dropped_at_once(
     assert mission.tracks[0].status in (TrackStatus.LOADED, TrackStatus.UNLOADED)
 
 
+def test_detection_is_lost_only_while_the_target_should_be_in_view() -> None:
+    """A target the camera should see but does not is lost after detection_lost_s; one
+    outside the camera's footprint (behind the robot, walking round a bench) is not."""
+    for yaw, lost_expected in ((0.0, True), (math.pi, False)):
+        mission = _mission(FakeManipulator())
+        world = KinematicWorld([(1.5, 0.0)], Pose2D())
+        for t in (0.0, 0.1):
+            world.t = t
+            pr = world.proprio()
+            mission.on_detections(pr, None, world.detections(pr))
+        world.items = []  # from now on perception reports nothing
+        world.t, world.yaw = 0.2, yaw
+        stand = world.step
+        world.step = lambda vx, vy, wz, dt=0.02: stand(0.0, 0.0, 0.0, dt)  # the base stays put
+        _run(mission, world, None, 15.0)
+        lost = [r for r in mission.history if r.guard == "detection_lost"]
+        assert bool(lost) == lost_expected, (yaw, mission.history[-3:])
+
+
 def test_without_walking_items_out_of_reach_fail_with_the_reason() -> None:
     manip = FakeManipulator()
     mission = _mission(manip, can_walk=False)

@@ -334,6 +334,10 @@ class MissionController:
         # A target chosen from memory (seen up to 4 x detection_lost_s ago) gets a fresh
         # detection_lost_s to be seen again from the moment the approach starts; it used to be
         # declared lost in the tick it was chosen, three times over, and then given up.
+        if st in (S.APPROACH, S.REPOSITION) and not self._expects_to_see(pr):
+            # not seeing a target outside the camera's view is no sign that it is gone (hard_02:
+            # walking round a bench to the item's far side, it was "lost" three times over)
+            self._t_look = pr.t
         target_visible = self.target is not None and (
             pr.t - max(self.target.last_seen, self._t_look) <= cfg.detection_lost_s
         )
@@ -685,6 +689,7 @@ class MissionController:
         assert self.target is not None
         self.target.status = TrackStatus.ACTIVE
         self._t_look = pr.t
+        self._servo_refused = False
         if self.target.t_targeted is None:
             self.target.t_targeted = pr.t
         self._standoff = self.cfg.grasp_x
@@ -1001,8 +1006,15 @@ class MissionController:
         p = self._target_base(pr)
         dist = math.hypot(p[0], p[1])
         lim = self.cfg.limits
-        if dist < self._standoff + 0.45 and self._servo_free(pose):
-            return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
+        if dist < self._standoff + 0.45:
+            goal = self._path_goal
+            near = goal is None or math.hypot(goal[0] - pose.x, goal[1] - pose.y) < 0.3
+            # refused once for this target, the servo waits until the walk round the obstacle
+            # is near its approach pose (else it flapped between servo and path each tick)
+            if (near or not self._servo_refused) and self._servo_free(pose):
+                self._servo_refused = False
+                return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
+            self._servo_refused = True
         if self._path_goal is None:
             goal = self._approach_goal(pr)
             if goal is None:
@@ -1010,6 +1022,16 @@ class MissionController:
                 return Twist()
             self._set_goal(goal)
         return self._follow(pose, self.grid)
+
+    def _expects_to_see(self, pr: Proprio) -> bool:
+        """Whether the target lies inside the camera's ground footprint (the coverage model's,
+        from 0.15 m nearer: the final servo sees the item at the grasp distance)."""
+        if self.target is None:
+            return False
+        p = pr.world_to_base(self.target.p_world)
+        cov = self.coverage
+        r = math.hypot(p[0], p[1])
+        return cov.r_min - 0.15 <= r <= cov.r_max and abs(math.atan2(p[1], p[0])) <= cov.half_fov
 
     def _servo_free(self, pose: Pose2D) -> bool:
         """Whether the straight walk to the point `standoff` short of the target keeps clear
@@ -1026,6 +1048,7 @@ class MissionController:
         return line_free(grid, (pose.x, pose.y), end) and grid.clearance_at(*nose) > 0.05
 
     _arrived = False
+    _servo_refused = False  # the final servo was refused for the current target (obstacle)
 
     def _follow(
         self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.07, yaw_tol: float = 0.08

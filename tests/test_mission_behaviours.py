@@ -60,6 +60,31 @@ def test_servo_stops_in_the_workspace_and_never_creeps() -> None:
     assert tw.vx == lim.vx
 
 
+def test_approach_pose_keeps_the_loading_sweep_beyond_the_item_off_a_bench() -> None:
+    """hard_02: a can 0.16 m in front of a bench, near its end. Facing the bench (the robot's
+    bearing) the loading motion swung the gripper into it; with `sweep` the pose is the free
+    one with the most room beyond the item."""
+    bench = Obstacle("bench", 1.0, -1.9, 0.3)
+    grid = build_grid(footprints([bench], None), BOUNDS, inflation=0.55)
+    item, robot = (0.269, -1.736), (0.45, -0.5)
+
+    def room(yaw: float) -> float:  # least clearance of the ground beyond the item
+        c, s = math.cos(yaw), math.sin(yaw)
+        d = np.arange(0.05, 0.36, 0.05)
+        return min(grid.clearance_at(item[0] + r * c, item[1] + r * s) for r in d)
+
+    plain = approach_pose(item, robot, 0.65, grid)
+    assert plain is not None and room(plain[2]) < 0.0  # facing the bench: the sweep hits it
+    pose = approach_pose(item, robot, 0.65, grid, sweep=0.35)
+    assert pose is not None and grid.is_free(pose[0], pose[1])
+    # no free heading keeps 0.08 m there; the one with the most room is taken
+    assert room(pose[2]) >= 0.05
+    # a bench 0.5 m further away: the heading toward the robot is clear and kept
+    far = build_grid(footprints([Obstacle("bench", 1.0, -2.6, 0.3)], None), BOUNDS, 0.55)
+    clear = approach_pose(item, robot, 0.65, far, sweep=0.35)
+    assert clear == approach_pose(item, robot, 0.65, far)
+
+
 def test_coverage_marks_the_camera_footprint() -> None:
     cov = Coverage((0.0, 6.0, -3.0, 3.0), footprints([Obstacle("bench", 3.0, 2.0, 0.0)], None))
     assert cov.fraction_seen() == 0.0

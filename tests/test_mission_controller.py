@@ -263,8 +263,7 @@ def test_detection_is_lost_only_while_the_target_should_be_in_view() -> None:
             mission.on_detections(pr, None, world.detections(pr))
         world.items = []  # from now on perception reports nothing
         world.t, world.yaw = 0.2, yaw
-        stand = world.step
-        world.step = lambda vx, vy, wz, dt=0.02: stand(0.0, 0.0, 0.0, dt)  # the base stays put
+        world.step = lambda vx, vy, wz, dt=0.02, w=world: setattr(w, "t", w.t + dt)  # stays put
         _run(mission, world, None, 15.0)
         lost = [r for r in mission.history if r.guard == "detection_lost"]
         assert bool(lost) == lost_expected, (yaw, mission.history[-3:])

@@ -31,18 +31,41 @@ def approach_pose(
     standoff: float,
     grid: OccupancyGrid,
     directions: int = 16,
+    sweep: float = 0.0,
+    sweep_clearance: float = 0.08,
 ) -> tuple[float, float, float] | None:
     """A free base pose (x, y, yaw) facing the item with it `standoff` [m] ahead; directions
-    closest to the robot's current bearing to the item are tried first; None if all collide."""
+    closest to the robot's current bearing to the item are tried first; None if all collide.
+
+    With `sweep` > 0, directions whose ground beyond the item (up to `sweep` [m] further along
+    the heading) comes within `sweep_clearance` [m] of a footprint are used only when no other
+    is free, and then the one with the most room there: the litter-loading motion swings the
+    gripper out beyond the item, and with a bench there it hit the bench (hard_02: a can
+    0.16 m in front of a bench)."""
     tx, ty = target_xy
     bearing = math.atan2(ty - robot_xy[1], tx - robot_xy[0])
     step = 2 * math.pi / directions
-    for k in sorted(range(directions), key=lambda k: abs(wrap(k * step - bearing))):
+    order = sorted(range(directions), key=lambda k: abs(wrap(k * step - bearing)))
+    free = []
+    for k in order:
         h = k * step
         x, y = tx - standoff * math.cos(h), ty - standoff * math.sin(h)
         if grid.is_free(x, y):
-            return (x, y, wrap(h))
-    return None
+            free.append((x, y, wrap(h)))
+    if not free:
+        return None
+    if sweep <= 0.0:
+        return free[0]
+    d = np.arange(0.05, sweep + 1e-9, 0.05)
+
+    def sweep_min(h: float) -> float:
+        c, s = math.cos(h), math.sin(h)
+        return min(grid.clearance_at(tx + r * c, ty + r * s) for r in d)
+
+    margins = [sweep_min(h) for _, _, h in free]
+    ok = [p for p, m in zip(free, margins, strict=True) if m >= sweep_clearance]
+    # none clear: the one with the most room beyond the item (the first of equals)
+    return ok[0] if ok else free[int(np.argmax(margins))]
 
 
 def unloading_pose(

@@ -97,6 +97,10 @@ class MissionConfig:
     # the robot walks the grid to a free approach pose (hard_02: a crushed bottle 0.14 m
     # behind a bench, and the servo pushed the robot into the bench's near side for 20 s)
     servo_clearance: float = 0.3
+    # the approach prefers headings with the ground this far beyond the item clear of the map
+    # by `approach_sweep_clearance` (the loading motion's gripper swings out there)
+    approach_sweep_m: float = 0.35
+    approach_sweep_clearance: float = 0.08
     settle_speed: float = 0.05  # base speed [m/s] below which the base counts as settled
     settle_s: float = 0.5
     detection_lost_s: float = 6.0
@@ -723,6 +727,8 @@ class MissionController:
             (float(pr.p_world[0]), float(pr.p_world[1])),
             self._standoff,
             self.grid,
+            sweep=self.cfg.approach_sweep_m,
+            sweep_clearance=self.cfg.approach_sweep_clearance,
         )
 
     _on_line = False  # walking the straight stretch beside the station (`approach_beside`)
@@ -1008,10 +1014,13 @@ class MissionController:
         lim = self.cfg.limits
         if dist < self._standoff + 0.45:
             goal = self._path_goal
-            near = goal is None or math.hypot(goal[0] - pose.x, goal[1] - pose.y) < 0.3
+            near = goal is not None and math.hypot(goal[0] - pose.x, goal[1] - pose.y) < 0.3
             # refused once for this target, the servo waits until the walk round the obstacle
             # is near its approach pose (else it flapped between servo and path each tick)
-            if (near or not self._servo_refused) and self._servo_free(pose):
+            # (and near it the servo only fine-tunes: the pose was chosen for the sweep)
+            if (near and self._servo_free(pose, sweep=False)) or (
+                not self._servo_refused and self._servo_free(pose, sweep=True)
+            ):
                 self._servo_refused = False
                 return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
             self._servo_refused = True
@@ -1033,9 +1042,11 @@ class MissionController:
         r = math.hypot(p[0], p[1])
         return cov.r_min - 0.15 <= r <= cov.r_max and abs(math.atan2(p[1], p[0])) <= cov.half_fov
 
-    def _servo_free(self, pose: Pose2D) -> bool:
+    def _servo_free(self, pose: Pose2D, sweep: bool) -> bool:
         """Whether the straight walk to the point `standoff` short of the target keeps clear
-        of the map (`servo_clearance`), with the nose (0.4 m ahead there) off the footprints."""
+        of the map (`servo_clearance`), with the nose (0.4 m ahead there) off the footprints
+        and, with `sweep`, the ground `approach_sweep_m` beyond the item clear (see
+        `approach_pose`)."""
         assert self.target is not None
         tx, ty = float(self.target.p_world[0]), float(self.target.p_world[1])
         d = math.hypot(tx - pose.x, ty - pose.y)
@@ -1045,7 +1056,15 @@ class MissionController:
         end = (tx - self._standoff * ux, ty - self._standoff * uy)
         nose = (end[0] + 0.4 * ux, end[1] + 0.4 * uy)
         grid = self.servo_grid
-        return line_free(grid, (pose.x, pose.y), end) and grid.clearance_at(*nose) > 0.05
+        if not (line_free(grid, (pose.x, pose.y), end) and grid.clearance_at(*nose) > 0.05):
+            return False
+        if not sweep:
+            return True
+        cfg = self.cfg  # and the ground beyond the item, where loading swings the gripper
+        d = np.arange(0.05, cfg.approach_sweep_m + 1e-9, 0.05)
+        return all(
+            grid.clearance_at(tx + r * ux, ty + r * uy) >= cfg.approach_sweep_clearance for r in d
+        )
 
     _arrived = False
     _servo_refused = False  # the final servo was refused for the current target (obstacle)

@@ -234,6 +234,39 @@ def test_an_item_just_behind_a_bench_is_approached_round_it_not_through_it() -> 
     assert closest > 0.25, f"the base centre came within {closest:.2f} m of the bench"
 
 
+def test_an_item_behind_a_bench_end_is_reached_without_dithering() -> None:
+    """hard_02's layout: a crushed bottle 0.14 m behind a bench, the robot on the near side,
+    turning like the policy. It walks round the bench end and grasps within a minute. (With
+    the real policy the servo and the path took turns near the approach pose until the 300 s
+    limit; this kinematic base does not reproduce that, the hard suite does.)"""
+    bench = Obstacle("bench", 4.2, 3.3, 0.0)
+    world_map = map_from_scene((bench,), None, Pose2D(4.23, 2.49, 1.47))
+    manip = FakeManipulator()
+    mission = MissionController(world_map, manip, time_limit_s=120.0, can_walk=True)
+    kin = KinematicWorld([(4.85, 3.65)], Pose2D(4.23, 2.49, 1.47))
+    step = kin.step  # turning like the policy: in place at ~0.7 of the command, walking 0.8
+
+    def policy_like(vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
+        step(0.85 * vx, 0.8 * vy, (0.68 if abs(vx) < 0.05 else 0.8) * wz, dt)
+
+    kin.step = policy_like
+    k = 0
+    while kin.t < 120.0 and not mission.finished:
+        pr = kin.proprio()
+        if k % 4 == 0 and mission.wants_perception:
+            mission.on_detections(pr, None, kin.detections(pr))
+        act = mission.tick(pr)
+        kin.step(act.base.vx, act.base.vy, act.base.wz)
+        k += 1
+        if mission.tracks and mission.tracks[0].status == TrackStatus.LOADED:
+            break
+    assert mission.tracks and mission.tracks[0].status == TrackStatus.LOADED, (
+        kin.t,
+        mission.history[-3:],
+    )
+    assert kin.t < 60.0
+
+
 def test_a_target_remembered_from_a_while_ago_is_approached_not_dropped_at_once() -> None:
     """A track last seen 10 s ago (over detection_lost_s, under 4x it) becomes the target:
     the approach gets a fresh detection_lost_s to see it again instead of losing it at once."""

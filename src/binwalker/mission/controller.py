@@ -693,7 +693,7 @@ class MissionController:
         assert self.target is not None
         self.target.status = TrackStatus.ACTIVE
         self._t_look = pr.t
-        self._servo_refused = False
+        self._servo_refused = self._servo_final = False
         if self.target.t_targeted is None:
             self.target.t_targeted = pr.t
         self._standoff = self.cfg.grasp_x
@@ -737,6 +737,7 @@ class MissionController:
     def _set_goal(self, goal: tuple[float, float, float | None] | None) -> None:
         self._path_goal = goal
         self._path = None
+        self._arrived = False
         self._on_line = self._stepping = False
         self._goal_unsticks = 0
         self._best_dist, self._t_best = math.inf, self._prev.t if self._prev else 0.0
@@ -1013,15 +1014,16 @@ class MissionController:
         dist = math.hypot(p[0], p[1])
         lim = self.cfg.limits
         if dist < self._standoff + 0.45:
-            goal = self._path_goal
-            near = goal is not None and math.hypot(goal[0] - pose.x, goal[1] - pose.y) < 0.3
-            # refused once for this target, the servo waits until the walk round the obstacle
-            # is near its approach pose (else it flapped between servo and path each tick)
-            # (and near it the servo only fine-tunes: the pose was chosen for the sweep)
-            if (near and self._servo_free(pose, sweep=False)) or (
-                not self._servo_refused and self._servo_free(pose, sweep=True)
-            ):
-                self._servo_refused = False
+            # Refused once for this target, the servo waits until the walk round the obstacle
+            # has arrived at its approach pose (it flapped between servo and path each tick
+            # otherwise) and then only fine-tunes from there, the pose having been chosen for
+            # the loading sweep (`approach_pose`).
+            arrived = self._servo_refused and self._arrived and self._path_goal is not None
+            if self._servo_final or arrived:
+                ok = self._servo_final = self._servo_free(pose, sweep=False)
+            else:
+                ok = not self._servo_refused and self._servo_free(pose, sweep=True)
+            if ok:
                 return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
             self._servo_refused = True
         if self._path_goal is None:
@@ -1068,6 +1070,7 @@ class MissionController:
 
     _arrived = False
     _servo_refused = False  # the final servo was refused for the current target (obstacle)
+    _servo_final = False  # servoing from the approach pose reached after such a refusal
 
     def _follow(
         self, pose: Pose2D, grid: OccupancyGrid, final_tol: float = 0.07, yaw_tol: float = 0.08

@@ -6,6 +6,7 @@ unloading, honest failure), not the physics."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -131,10 +132,16 @@ class KinematicWorld:
 
 
 def _run(
-    mission: MissionController, world: KinematicWorld, manip: FakeManipulator | None, t_end: float
+    mission: MissionController,
+    world: KinematicWorld,
+    manip: FakeManipulator | None,
+    t_end: float,
+    until: Callable[[], bool] | None = None,
 ):
+    """Tick the mission on the kinematic world until `t_end`, the end of the mission, or
+    `until()` (checked after each step)."""
     k = 0
-    while world.t < t_end and not mission.finished:
+    while world.t < t_end and not mission.finished and not (until is not None and until()):
         pr = world.proprio()
         if k % 4 == 0 and mission.wants_perception:
             mission.on_detections(pr, None, world.detections(pr))
@@ -207,6 +214,10 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     assert abs(rel[0]) <= cfg.station_tol + 0.02
 
 
+def _first_loaded(mission: MissionController) -> bool:
+    return bool(mission.tracks) and mission.tracks[0].status == TrackStatus.LOADED
+
+
 def test_an_item_just_behind_a_bench_is_approached_round_it_not_through_it() -> None:
     """hard_02: a crushed bottle 0.14 m behind a bench, 1 m ahead. The final servo (straight
     at the item, not on the map) used to start within 1.1 m and pushed the robot into the
@@ -219,18 +230,18 @@ def test_an_item_just_behind_a_bench_is_approached_round_it_not_through_it() -> 
     mission = MissionController(world_map, manip, time_limit_s=120.0, can_walk=True)
     kin = KinematicWorld([(1.55, 0.0)], Pose2D())
     (fp,) = footprints([bench], None)
-    closest, k = math.inf, 0
-    while kin.t < 120.0 and not mission.finished:
-        pr = kin.proprio()
-        if k % 4 == 0 and mission.wants_perception:
-            mission.on_detections(pr, None, kin.detections(pr))
-        act = mission.tick(pr)
-        kin.step(act.base.vx, act.base.vy, act.base.wz)
-        closest = min(closest, float(fp.signed_distance(np.array(kin.x), np.array(kin.y))))
-        k += 1
-        if mission.tracks and mission.tracks[0].status == TrackStatus.LOADED:
-            break
-    assert mission.tracks and mission.tracks[0].status == TrackStatus.LOADED
+    closest = [math.inf]
+    step = kin.step
+
+    def step_and_measure(vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
+        step(vx, vy, wz, dt)
+        gap = float(fp.signed_distance(np.array(kin.x), np.array(kin.y)))
+        closest[0] = min(closest[0], gap)
+
+    kin.step = step_and_measure
+    _run(mission, kin, manip, 120.0, until=lambda: _first_loaded(mission))
+    assert _first_loaded(mission)
+    closest = closest[0]
     assert closest > 0.25, f"the base centre came within {closest:.2f} m of the bench"
 
 
@@ -250,20 +261,8 @@ def test_an_item_behind_a_bench_end_is_reached_without_dithering() -> None:
         step(0.85 * vx, 0.8 * vy, (0.68 if abs(vx) < 0.05 else 0.8) * wz, dt)
 
     kin.step = policy_like
-    k = 0
-    while kin.t < 120.0 and not mission.finished:
-        pr = kin.proprio()
-        if k % 4 == 0 and mission.wants_perception:
-            mission.on_detections(pr, None, kin.detections(pr))
-        act = mission.tick(pr)
-        kin.step(act.base.vx, act.base.vy, act.base.wz)
-        k += 1
-        if mission.tracks and mission.tracks[0].status == TrackStatus.LOADED:
-            break
-    assert mission.tracks and mission.tracks[0].status == TrackStatus.LOADED, (
-        kin.t,
-        mission.history[-3:],
-    )
+    _run(mission, kin, manip, 120.0, until=lambda: _first_loaded(mission))
+    assert _first_loaded(mission), (kin.t, mission.history[-3:])
     assert kin.t < 60.0
 
 

@@ -25,6 +25,16 @@ from binwalker.mission.planner import (
 from binwalker.world.scene import STATION_SIZE, Pose2D
 
 
+def room_beyond(
+    grid: OccupancyGrid, target_xy: tuple[float, float], heading: float, length: float
+) -> float:
+    """Least distance [m] to a footprint of the ground beyond the item, sampled every 0.05 m
+    up to `length` [m] further along `heading` (where the loading motion swings the gripper)."""
+    c, s = math.cos(heading), math.sin(heading)
+    d = np.arange(0.05, length + 1e-9, 0.05)
+    return min(grid.clearance_at(target_xy[0] + r * c, target_xy[1] + r * s) for r in d)
+
+
 def approach_pose(
     target_xy: tuple[float, float],
     robot_xy: tuple[float, float],
@@ -56,13 +66,7 @@ def approach_pose(
         return None
     if sweep <= 0.0:
         return free[0]
-    d = np.arange(0.05, sweep + 1e-9, 0.05)
-
-    def sweep_min(h: float) -> float:
-        c, s = math.cos(h), math.sin(h)
-        return min(grid.clearance_at(tx + r * c, ty + r * s) for r in d)
-
-    margins = [sweep_min(h) for _, _, h in free]
+    margins = [room_beyond(grid, target_xy, h, sweep) for _, _, h in free]
     ok = [p for p, m in zip(free, margins, strict=True) if m >= sweep_clearance]
     # none clear: the one with the most room beyond the item (the first of equals)
     return ok[0] if ok else free[int(np.argmax(margins))]

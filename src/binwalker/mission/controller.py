@@ -25,6 +25,7 @@ from binwalker.mission.behaviours import (
     View,
     ViewPlanner,
     approach_pose,
+    room_beyond,
     search_area,
     servo_to_item,
     unloading_pose,
@@ -1063,10 +1064,8 @@ class MissionController:
         if not sweep:
             return True
         cfg = self.cfg  # and the ground beyond the item, where loading swings the gripper
-        d = np.arange(0.05, cfg.approach_sweep_m + 1e-9, 0.05)
-        return all(
-            grid.clearance_at(tx + r * ux, ty + r * uy) >= cfg.approach_sweep_clearance for r in d
-        )
+        room = room_beyond(grid, (tx, ty), math.atan2(uy, ux), cfg.approach_sweep_m)
+        return room >= cfg.approach_sweep_clearance
 
     _arrived = False
     _servo_refused = False  # the final servo was refused for the current target (obstacle)

@@ -127,3 +127,31 @@ def test_env_overrides_replace_settings_and_reject_typos_and_wrong_shapes() -> N
         apply_env_overrides(make_flat_cfg(), {"num_envs": 1.5})
     with pytest.raises(ValueError, match="true or false"):
         apply_env_overrides(make_flat_cfg(), {"terrain.enabled": 1})
+
+
+def test_curriculum_rows_are_saved_with_checkpoints_and_restored_on_resume(tmp_path) -> None:
+    from binwalker.locomotion.train import CURRICULUM_FILE, _keep_curriculum
+
+    class Runner:  # stands in for rsl-rl's OnPolicyRunner: only save() is wrapped
+        def save(self, path: str) -> None:
+            Path(path).write_text("ckpt")
+
+    env = LocomotionEnv(_small(make_rough_cfg()))
+    runner = Runner()
+    _keep_curriculum(runner, env, tmp_path, resume=False, start_level=3)
+    assert env.level.max() <= 3 and env.level.min() >= 0
+    env.level[:] = [0, 1, 2, 3, 4, 5, 4, 3]
+    runner.save(str(tmp_path / "model_7.pt"))
+    saved = yaml.safe_load((tmp_path / CURRICULUM_FILE).read_text())
+    assert saved == {"checkpoint": "model_7.pt", "levels": [0, 1, 2, 3, 4, 5, 4, 3]}
+    resumed = LocomotionEnv(_small(make_rough_cfg()))
+    assert (resumed.level == 0).all()
+    _keep_curriculum(Runner(), resumed, tmp_path, resume=True, start_level=None)
+    assert resumed.level.tolist() == [0, 1, 2, 3, 4, 5, 4, 3]
+    # Spawned on their rows: tile centres move with the row, robots start within 0.5 m.
+    centres = resumed.terrain.spawn_points(resumed.level, np.random.default_rng(0))
+    assert np.abs(resumed.qpos[:, 1] - centres[:, 1]).max() <= 0.5 + 1e-9
+    with pytest.raises(ValueError, match="start_level"):
+        _keep_curriculum(Runner(), resumed, tmp_path, resume=False, start_level=6)
+    with pytest.raises(ValueError, match="rough terrain"):
+        _keep_curriculum(Runner(), LocomotionEnv(_small(make_flat_cfg())), tmp_path, False, 1)

@@ -27,6 +27,7 @@ def _train(args: argparse.Namespace) -> int:
         update_threads=args.update_threads,
         init_std_scale=args.init_std_scale,
         env_overrides=_parse_env_overrides(args.env),
+        start_level=args.start_level,
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -104,6 +105,13 @@ def register(groups: dict[str, Any]) -> None:
         type=float,
         default=None,
         help="multiply the action noise std of the --init-from checkpoint (fine-tuning)",
+    )
+    p.add_argument(
+        "--start-level",
+        type=int,
+        default=None,
+        help="rough terrain: spread the robots over curriculum rows 0..N at the start "
+        "(default: row 0, or on --resume the rows saved with the run)",
     )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_train)

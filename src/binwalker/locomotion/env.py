@@ -224,6 +224,16 @@ class LocomotionEnv(VecEnv):
         self._sample_commands(ids)
         self.episode_length_buf[torch.as_tensor(ids)] = 0
 
+    def set_levels(self, levels: np.ndarray) -> None:
+        """Put every robot on the given curriculum rows (clipped to the grid) and reset all."""
+        if self.terrain is None:
+            raise ValueError("set_levels needs rough terrain (cfg.terrain.enabled)")
+        levels = np.asarray(levels, dtype=int)
+        if levels.shape != (self.num_envs,):
+            raise ValueError(f"levels must have shape ({self.num_envs},), got {levels.shape}")
+        self.level[:] = np.clip(levels, 0, self.cfg.terrain.rows - 1)
+        self.reset_all()
+
     def reset_all(self) -> None:
         self._reset(np.arange(self.num_envs))
         frame, _ = self._frame()

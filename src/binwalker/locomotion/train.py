@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import torch
 import yaml
 
@@ -68,6 +69,40 @@ def _load_run_config(run_dir: Path) -> tuple[LocomotionEnvConfig, dict[str, Any]
     return from_dict(data["env"]), data["ppo"]
 
 
+CURRICULUM_FILE = "curriculum.json"
+
+
+def _keep_curriculum(
+    runner: Any, env: Any, run_dir: Path, resume: bool, start_level: int | None
+) -> None:
+    """Save the robots' curriculum rows with every checkpoint; restore them on resume."""
+    if env.terrain is None:
+        if start_level is not None:
+            raise ValueError("start_level needs rough terrain")
+        return
+    path = run_dir / CURRICULUM_FILE
+    if start_level is not None:
+        if not 0 <= start_level < env.cfg.terrain.rows:
+            raise ValueError(
+                f"start_level must be in 0..{env.cfg.terrain.rows - 1}, got {start_level}"
+            )
+        env.set_levels(env.rng.integers(0, start_level + 1, env.num_envs))
+    elif resume and path.is_file():
+        levels = json.loads(path.read_text()).get("levels", [])
+        if len(levels) == env.num_envs:
+            env.set_levels(np.asarray(levels))
+    save = runner.save
+
+    def save_with_levels(path_: str, *args: Any, **kwargs: Any) -> None:
+        save(path_, *args, **kwargs)
+        data = {"checkpoint": Path(path_).name, "levels": env.level.tolist()}
+        tmp = path.with_suffix(".tmp")
+        tmp.write_text(json.dumps(data))
+        tmp.replace(path)
+
+    runner.save = save_with_levels
+
+
 def train(
     run_dir: Path,
     iterations: int,
@@ -82,12 +117,16 @@ def train(
     update_threads: int = 2,
     init_std_scale: float | None = None,
     env_overrides: dict[str, Any] | None = None,
+    start_level: int | None = None,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
 
     reward_overrides: reward weights replacing the defaults of a new run (`--reward k=v`).
     env_overrides: env settings of a new run by dotted key
         (`--env randomization.friction=[0.4,1.25]`).
+    start_level: rough terrain only; spread the robots uniformly over curriculum rows
+        0..start_level instead of starting them all on row 0 (or on the rows saved with the
+        run, which `resume` restores otherwise).
     """
     from rsl_rl.runners import OnPolicyRunner
 
@@ -128,6 +167,7 @@ def train(
         env, json.loads(json.dumps(ppo_cfg)), log_dir=str(run_dir), device="cpu"
     )
     threads_for_update(runner, update_threads)
+    _keep_curriculum(runner, env, run_dir, resume, start_level)
     start_it = 0
     ckpt = latest_checkpoint(run_dir) if resume else init_from
     if ckpt is not None:

@@ -8,6 +8,7 @@ import pytest
 from binwalker.manipulation.grasp import (
     CLOSED_ON_AIR,
     FIXED_JAW_TIP_X6,
+    MIN_CLOSE_TRAVEL,
     PREGRASP_HEIGHT,
     SIDE_MARGIN,
     THIN_TIP_FRACTION,
@@ -102,6 +103,12 @@ def test_grasp_verification_threshold() -> None:
     assert grasp_holds_item(-0.7)  # closed on a 65 mm bottle
     assert not grasp_holds_item(0.05)  # closed on air (squeeze target 0.1)
     assert not grasp_holds_item(CLOSED_ON_AIR + 0.01)
+    # Jaw opened to -1.2 rad: closing round a bottle stops near -0.76 rad; a jaw that came down
+    # on top of the bottle stays near (or beyond) its opening, which alone would read as held.
+    assert grasp_holds_item(-0.76, jaw_open=-1.2)
+    assert not grasp_holds_item(-1.25, jaw_open=-1.2)
+    assert not grasp_holds_item(-1.2 + MIN_CLOSE_TRAVEL - 0.01, jaw_open=-1.2)
+    assert not grasp_holds_item(0.05, jaw_open=-1.2)
 
 
 def test_bad_inputs_raise_clear_errors() -> None:

@@ -43,7 +43,7 @@ class EvalConfig:
 
 
 def _loaded_scene(cfg: EvalConfig) -> Scene:
-    rough = RoughTerrainConfig(size=30.0, bump_height=0.05, slope=0.3, step_height=0.05)
+    rough = RoughTerrainConfig(size=30.0)  # the scenarios' rough ground, on a larger square
     return build_scene(SceneConfig(seed=cfg.seed, terrain=cfg.terrain, station=None, rough=rough))
 
 

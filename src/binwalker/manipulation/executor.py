@@ -29,6 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from binwalker.manipulation.grasp import (
+    CLOSED_ON_AIR,
     SQUEEZE_TARGET,
     GraspPlan,
     grasp_holds_item,
@@ -64,6 +65,10 @@ GRASP_STATES: tuple[str, ...] = (
     "done",
     "failed",
 )
+# [rad]: while lifting, the gripper closing this much further than when the grasp was verified
+# means the item is sliding out of the jaws (held items close 0.01-0.09 rad more, slipping
+# ones 0.3-0.4 rad before the jaws meet).
+SLIP_TRAVEL = 0.15
 SETTLE_TIME = 0.4  # [s] minimum wait for the base after the reach
 SETTLE_TOL = 0.004  # [m] base height within this of its value 0.1 s earlier
 
@@ -158,6 +163,7 @@ class GraspExecutor:
         self._base = (C.NOMINAL_BASE_HEIGHT, 0.0)
         self._q_grasp = self._q_pre = self._q_lift = None
         self._h_hist: list[float] = []
+        self._grip_held = 0.0  # gripper angle when the grasp was verified [rad]
         self._replans = 0
         self.ik_solve_ms: list[float] = []
 
@@ -179,6 +185,11 @@ class GraspExecutor:
         c = obs.world_to_ground(self.pos_world)
         a = None if self.axis_world is None else obs.world_dir_to_ground(self.axis_world)
         return plan_grasp(self.kind, c, a)
+
+    def _holds(self, obs: RobotObs) -> bool:
+        """The gripper stopped on the item (not on air, not held open on top of it)."""
+        assert self.plan is not None
+        return grasp_holds_item(obs.gripper, self.plan.jaw_open)
 
     def _start_traj(self, q_to: np.ndarray, gripper: float, speed: float, hold: float = 0.0):
         assert self._q_cmd is not None
@@ -233,15 +244,22 @@ class GraspExecutor:
             if self._step_traj(dt):
                 self._go("verify")
         elif s == "verify":
-            if not grasp_holds_item(obs.gripper):
-                self._fail(f"grasp failed: gripper closed on air ({obs.gripper:.2f} rad)")
+            if not self._holds(obs):
+                why = "closed on air" if obs.gripper >= CLOSED_ON_AIR else "jaw held open"
+                self._fail(f"grasp failed: gripper {why} ({obs.gripper:.2f} rad)")
             else:
                 assert self._q_lift is not None
                 self._start_traj(self._q_lift, SQUEEZE_TARGET, 0.4)
+                self._grip_held = obs.gripper
                 self._go("lift")
         elif s == "lift":
-            if self._step_traj(dt):
-                if not grasp_holds_item(obs.gripper):
+            if obs.gripper > self._grip_held + SLIP_TRAVEL:
+                self._fail(
+                    f"item slipping out of the jaws while lifting (gripper {self._grip_held:.2f}"
+                    f" -> {obs.gripper:.2f} rad)"
+                )
+            elif self._step_traj(dt):
+                if not self._holds(obs):
                     self._fail(f"item lost while lifting (gripper {obs.gripper:.2f} rad)")
                 else:
                     self._base = (C.NOMINAL_BASE_HEIGHT + self.base_offset_bias, 0.0)
@@ -252,7 +270,7 @@ class GraspExecutor:
             self._q_cmd = self._runner.step(dt)
             if self._runner.done:
                 if s == "load":
-                    if not grasp_holds_item(obs.gripper):
+                    if not self._holds(obs):
                         self._fail(f"item lost while loading (gripper {obs.gripper:.2f} rad)")
                     else:
                         self._start_primitive("open-gripper")

@@ -35,6 +35,9 @@ LIFT_HEIGHT = 0.15  # [m] above the grasp pose
 JAW_OPEN_NARROW = -1.2  # [rad] opening for items up to 70 mm wide
 JAW_OPEN_WIDE = -1.5  # [rad] for wider items
 CLOSED_ON_AIR = -0.15  # [rad]: a gripper joint above this after closing holds nothing
+# [rad]: a jaw that closed less than this from its opening did not close round the item (it
+# came down on top of it and is held open). Centred items of 65-85 mm close ~0.45 rad.
+MIN_CLOSE_TRAVEL = 0.2
 SQUEEZE_TARGET = 0.1  # [rad] closing target (past closed, for a squeeze)
 SEED_Q1_LIMIT = 0.42  # [rad] joint1 of the clipped IK seeds
 
@@ -191,10 +194,20 @@ def top_down_seeds(c_ground: np.ndarray, yaw: float) -> tuple[np.ndarray, ...]:
     return tuple(np.clip(q, C.ARM_Q_LOWER, C.ARM_Q_UPPER) for q in seeds)
 
 
-def grasp_holds_item(gripper_q: float, threshold: float = CLOSED_ON_AIR) -> bool:
-    """True when the closed gripper stopped on something (joint below `threshold` [rad]).
+def grasp_holds_item(
+    gripper_q: float,
+    jaw_open: float | None = None,
+    threshold: float = CLOSED_ON_AIR,
+    min_travel: float = MIN_CLOSE_TRAVEL,
+) -> bool:
+    """True when the closed gripper stopped on something between the jaws.
 
-    Closed on air the moving jaw reaches the fixed one (q ~ 0); on a 30-90 mm item it stops
-    between about -0.3 and -1.3 rad.
+    Closed on air the moving jaw reaches the fixed one (q ~ 0, above `threshold` [rad]); on a
+    30-90 mm item between the jaws it stops between about -0.3 and -1.3 rad. With the opening
+    `jaw_open` [rad] the grasp started from, the jaw must also have closed at least
+    `min_travel` [rad] from it: a jaw that came down on top of the item stays at its opening,
+    and its joint angle alone would read as a grasp.
     """
+    if jaw_open is not None and gripper_q < jaw_open + min_travel:
+        return False
     return bool(gripper_q < threshold)

@@ -636,9 +636,14 @@ class MissionController:
             self._fail_target(f"grasp failed {self.cfg.max_attempts} times (timeouts)")
         if old == S.VERIFY and new == S.REST_POSE:
             self._fail_target(f"missed grasp {self.cfg.max_attempts} times")
-        if old == S.LITTER_LOADING and new == S.REST_POSE:
-            # the item fell somewhere near the robot: perception will report it as a new item
-            self._fail_target("item dropped")
+        if old == S.LITTER_LOADING and new == S.REST_POSE and self.target is not None:
+            # The item fell near the robot, mostly back onto its spot: the track (within the
+            # association gate) would take the new sightings, so it must stay open for another
+            # attempt; failed, it swallowed them and the item was never tried again.
+            if self.target.attempts < self.cfg.max_attempts:
+                self._release_target("item dropped")
+            else:
+                self._fail_target("item dropped")
         if old == S.OPEN_GRIPPER and self.target is not None:
             self.target.status = TrackStatus.LOADED
             self.target.failure = None

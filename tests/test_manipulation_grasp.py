@@ -11,6 +11,7 @@ from binwalker.manipulation.grasp import (
     MIN_CLOSE_TRAVEL,
     PREGRASP_HEIGHT,
     SIDE_MARGIN,
+    THIN_SIDE_MARGIN,
     THIN_TIP_FRACTION,
     TIP_CLEARANCE,
     grasp_holds_item,
@@ -76,7 +77,8 @@ def test_item_centre_ends_between_the_jaws(kind: str) -> None:
     # item centre in link06 coordinates
     tool = np.asarray(TOOL_POS_LINK6)
     centre_l6 = R.T @ (c - p) + tool
-    assert centre_l6[2] == pytest.approx(JAW_FACE_Z + plan.width / 2 + SIDE_MARGIN)
+    margin = THIN_SIDE_MARGIN if kind == "bottle_500ml_crushed" else SIDE_MARGIN
+    assert centre_l6[2] == pytest.approx(JAW_FACE_Z + plan.width / 2 + margin)
     assert 0.10 < centre_l6[0] < 0.20  # along the jaw pads
     assert centre_l6[1] == pytest.approx(0.0, abs=1e-12)
     # the fixed jaw's tip is TIP_CLEARANCE above the ground (less for thin items)
@@ -118,3 +120,10 @@ def test_bad_inputs_raise_clear_errors() -> None:
         plan_grasp("cup", np.array([np.nan, 0, 0]), None)
     with pytest.raises(ValueError, match="axis"):
         grasp_yaw(np.zeros(3), np.array([1.0, 0.0]))
+
+
+def test_side_margin_can_be_set() -> None:
+    c = np.array([0.65, 0.05, 0.015])
+    plan = plan_grasp("bottle_500ml_crushed", c, None, side_margin=0.01)
+    centre_l6 = plan.R_tool.T @ (c - plan.grasp.p_ground) + np.asarray(TOOL_POS_LINK6)
+    assert centre_l6[2] == pytest.approx(JAW_FACE_Z + plan.width / 2 + 0.01)

@@ -30,6 +30,12 @@ FIXED_JAW_TIP_X6 = 0.20  # [m] along link06 x
 TIP_CLEARANCE = 0.008  # [m] fixed-jaw tip above the ground at the grasp
 THIN_TIP_FRACTION = 0.15  # tip clearance / item thickness for thin items
 SIDE_MARGIN = 0.008  # [m] gap between the item and the fixed jaw during the descent
+# [m] for thin items (crushed bottles): the wide-open moving jaw is wholly above a 3 cm item, so
+# the gap can be wider on the fixed side. With 8 mm the fixed jaw, 7-12 mm off through the
+# perceived position, came down on the item's edge and tilted it: 0/3 reach-suite crushed
+# bottles held after 3 attempts each; 3/3 with 16 mm and with 24 mm.
+THIN_SIDE_MARGIN = 0.02
+THIN_ITEM = 0.04  # [m] items thinner than this get THIN_SIDE_MARGIN and THIN_TIP_FRACTION
 PREGRASP_HEIGHT = 0.12  # [m] above the grasp pose
 LIFT_HEIGHT = 0.15  # [m] above the grasp pose
 JAW_OPEN_NARROW = -1.2  # [rad] opening for items up to 70 mm wide
@@ -121,20 +127,25 @@ def plan_grasp(
     axis_ground: np.ndarray | None,
     ground_z: float = 0.0,
     tip_clearance: float | None = None,
-    side_margin: float = SIDE_MARGIN,
+    side_margin: float | None = None,
 ) -> GraspPlan:
     """Top-down grasp of an item of `kind` centred at `c_ground` [m] with axis `axis_ground`.
 
     ground_z: ground height under the item [m]. Items whose type has no axis (cups) get a
     centroid grasp whatever `axis_ground` says. tip_clearance: fixed-jaw tip above the ground
     [m]; default TIP_CLEARANCE, less for thin items (THIN_TIP_FRACTION of their thickness).
+    side_margin: gap between the item and the fixed jaw [m]; default SIDE_MARGIN,
+    THIN_SIDE_MARGIN for thin items.
     """
     c = np.asarray(c_ground, float)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise ValueError(f"c_ground must be a finite (3,) position [m], got {c_ground!r}")
     ls = litter_spec(kind)
+    thin = ls.thickness < THIN_ITEM
     if tip_clearance is None:  # thin items (crushed bottles): jaws closer to the ground
         tip_clearance = min(TIP_CLEARANCE, THIN_TIP_FRACTION * ls.thickness)
+    if side_margin is None:
+        side_margin = THIN_SIDE_MARGIN if thin else SIDE_MARGIN
     axis = None if not ls.has_axis or axis_ground is None else np.asarray(axis_ground, float)
     yaw, turn = grasp_yaw(c, axis)
     R = top_down_rotation(yaw)

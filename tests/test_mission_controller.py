@@ -68,13 +68,17 @@ class FakeSession:
                 self.owner.misses -= 1
                 self._fail("missed", "grasp failed: gripper closed on air")
                 return ArmGoal(C.ARM_REST_Q.copy())
+            if self.phase == "litter-loading" and self.owner.drops > 0:
+                self.owner.drops -= 1
+                self._fail("dropped", "item lost while loading")
+                return ArmGoal(C.ARM_REST_Q.copy())
             self.phase = GRASP_PHASES[GRASP_PHASES.index(self.phase) + 1]
         return ArmGoal(C.ARM_REST_Q + 0.1, -0.05, 0.1)
 
 
 class FakeManipulator:
-    def __init__(self, misses: int = 0) -> None:
-        self.misses = misses
+    def __init__(self, misses: int = 0, drops: int = 0) -> None:
+        self.misses, self.drops = misses, drops
         self.calls: list[str] = []
 
     def start_grasp(self, kind: str, p_world: np.ndarray, axis_world) -> FakeSession:
@@ -212,6 +216,23 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     assert beside in (pytest.approx(cfg.station_offset), pytest.approx(cfg.station_offset + 0.05))
     assert rel[1] == pytest.approx(-beside, abs=cfg.station_cross_tol + 0.02)
     assert abs(rel[0]) <= cfg.station_tol + 0.02
+
+
+@pytest.mark.parametrize("drops", [1, 3])
+def test_an_item_dropped_while_loading_is_tried_again_while_attempts_last(drops: int) -> None:
+    # The item falls back onto its spot (the world leaves it there); its track must stay open:
+    # failed, it took the new sightings and the item was never tried again.
+    manip = FakeManipulator(drops=drops)
+    mission = _mission(manip)
+    world = KinematicWorld([(1.5, 0.1)], Pose2D())
+    _run(mission, world, manip, 200.0)
+    (track,) = mission.tracks
+    assert track.events.count("item dropped") == drops
+    if drops < mission.cfg.max_attempts:
+        assert track.status == TrackStatus.UNLOADED and track.attempts == drops + 1
+    else:
+        assert track.status == TrackStatus.FAILED and track.failure == "item dropped"
+        assert track.attempts == mission.cfg.max_attempts
 
 
 def _first_loaded(mission: MissionController) -> bool:

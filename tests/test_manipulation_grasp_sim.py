@@ -16,3 +16,40 @@ def test_item_out_of_reach_fails_with_the_ik_reason() -> None:
     trial = run_grasp_trial("bottle_500ml", 1.2, 0.0, 0.0, max_time=2.0)
     assert not trial.success
     assert "unreachable" in trial.failure and "out_of_reach" in trial.failure
+
+
+def _executor_on_ideal_robot(stop_q, steps: int = 1200):
+    """Run a GraspExecutor on a robot that tracks every command exactly; the gripper closes
+    until `stop_q(executor)` [rad] (where the item stops the jaw). Returns the executor."""
+    import numpy as np
+
+    from binwalker.manipulation.executor import GraspExecutor
+    from binwalker.manipulation.sim import RobotObs
+    from binwalker.robot import constants as C
+
+    ex = GraspExecutor("bottle_500ml", np.array([0.62, 0.0, 0.0325]), np.array([0.0, 1.0, 0.0]))
+    q, grip, h, pitch = C.ARM_REST_Q.copy(), C.GRIPPER_Q_CLOSED, C.NOMINAL_BASE_HEIGHT, 0.0
+    for _ in range(steps):
+        c, s = np.cos(pitch), np.sin(pitch)
+        rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # + pitch: nose down
+        cmd = ex.update(0.01, RobotObs(q, grip, np.array([0.0, 0.0, h]), rot))
+        if ex.done:
+            break
+        q, grip = cmd.q[:6].copy(), min(float(cmd.q[6]), stop_q(ex))
+        h = C.NOMINAL_BASE_HEIGHT + cmd.base_height_offset + ex.base_offset_bias
+        pitch = cmd.base_pitch
+    return ex
+
+
+def test_a_jaw_held_open_on_top_of_the_item_is_a_missed_grasp() -> None:
+    ex = _executor_on_ideal_robot(lambda ex: -1.25)  # the jaw never closes from its opening
+    assert ex.state == "failed" and "jaw held open" in (ex.failure or ""), ex.log
+
+
+def test_an_item_slipping_out_while_lifting_fails_the_lift() -> None:
+    # Held at -0.76 rad (a 65 mm bottle); during the lift the jaw closes 0.3 rad further.
+    ex = _executor_on_ideal_robot(lambda ex: -0.46 if ex.state == "lift" else -0.76)
+    assert ex.state == "failed" and "slipping" in (ex.failure or ""), ex.log
+    assert [s for _, s in ex.log][-2] == "lift"
+    held = _executor_on_ideal_robot(lambda ex: -0.76)
+    assert "lift" in [s for _, s in held.log] and "slipping" not in (held.failure or "")

@@ -35,7 +35,7 @@ SIDE_MARGIN = 0.008  # [m] gap between the item and the fixed jaw during the des
 # perceived position, came down on the item's edge and tilted it: 0/3 reach-suite crushed
 # bottles held after 3 attempts each; 3/3 with 16 mm and with 24 mm.
 THIN_SIDE_MARGIN = 0.02
-THIN_ITEM = 0.04  # [m] items thinner than this get THIN_SIDE_MARGIN and THIN_TIP_FRACTION
+THIN_ITEM = 0.04  # [m] items thinner than this get THIN_SIDE_MARGIN
 PREGRASP_HEIGHT = 0.12  # [m] above the grasp pose
 LIFT_HEIGHT = 0.15  # [m] above the grasp pose
 JAW_OPEN_NARROW = -1.2  # [rad] opening for items up to 70 mm wide
@@ -141,11 +141,10 @@ def plan_grasp(
     if c.shape != (3,) or not np.all(np.isfinite(c)):
         raise ValueError(f"c_ground must be a finite (3,) position [m], got {c_ground!r}")
     ls = litter_spec(kind)
-    thin = ls.thickness < THIN_ITEM
     if tip_clearance is None:  # thin items (crushed bottles): jaws closer to the ground
         tip_clearance = min(TIP_CLEARANCE, THIN_TIP_FRACTION * ls.thickness)
     if side_margin is None:
-        side_margin = THIN_SIDE_MARGIN if thin else SIDE_MARGIN
+        side_margin = THIN_SIDE_MARGIN if ls.thickness < THIN_ITEM else SIDE_MARGIN
     axis = None if not ls.has_axis or axis_ground is None else np.asarray(axis_ground, float)
     yaw, turn = grasp_yaw(c, axis)
     R = top_down_rotation(yaw)

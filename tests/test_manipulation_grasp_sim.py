@@ -53,3 +53,36 @@ def test_an_item_slipping_out_while_lifting_fails_the_lift() -> None:
     assert [s for _, s in ex.log][-2] == "lift"
     held = _executor_on_ideal_robot(lambda ex: -0.76)
     assert "lift" in [s for _, s in held.log] and "slipping" not in (held.failure or "")
+
+
+def test_the_loaded_item_rises_clear_before_the_arm_swings_out() -> None:
+    """Until the tool is above a bench seat (0.47 m; 0.55 m with the item hanging below it),
+    it stays behind the item's ground position: the loading motion from the lift pose swung
+    it 0.2-0.3 m beyond, caught a crushed bottle under a bench seat and flung it (hard_02)."""
+    import numpy as np
+
+    from binwalker.manipulation.executor import GraspExecutor
+    from binwalker.manipulation.sim import RobotObs
+    from binwalker.robot import constants as C
+
+    for x_item, y_item in ((0.62, 0.0), (0.72, -0.06)):
+        item = np.array([x_item, y_item, 0.0325])
+        ex = GraspExecutor("bottle_500ml", item, np.array([0.0, 1.0, 0.0]))
+        q, grip, h, pitch = C.ARM_REST_Q.copy(), C.GRIPPER_Q_CLOSED, C.NOMINAL_BASE_HEIGHT, 0.0
+        beyond, states = [], set()
+        for _ in range(2000):
+            c, s = np.cos(pitch), np.sin(pitch)
+            rot = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+            cmd = ex.update(0.01, RobotObs(q, grip, np.array([0.0, 0.0, h]), rot))
+            if ex.done or ex.state == "release":
+                break
+            q, grip = cmd.q[:6].copy(), min(float(cmd.q[6]), -0.76)  # held: a 65 mm bottle
+            h = C.NOMINAL_BASE_HEIGHT + cmd.base_height_offset + ex.base_offset_bias
+            pitch = cmd.base_pitch
+            if ex.state in ("lift", "load"):
+                states.add(ex.state)
+                p, _ = ex.ik.tool_pose(np.concatenate([[h, pitch], q]))
+                if p[2] < 0.55:
+                    beyond.append(p[0] - x_item)
+        assert states == {"lift", "load"} and ex.state == "release", (ex.state, ex.failure)
+        assert max(beyond) < 0.02, f"tool {max(beyond):.2f} m beyond the item below 0.55 m"

@@ -287,6 +287,60 @@ def test_an_item_behind_a_bench_end_is_reached_without_dithering() -> None:
     assert kin.t < 60.0
 
 
+def test_the_walk_to_an_approach_pose_stops_short_where_it_is_free() -> None:
+    """hard_02: walking round a bench on a 20 s old estimate to the approach pose (0.65 m
+    before it) put a crushed bottle on the image's bottom edge, 0.60 m ahead: not seen again.
+    The walk now ends `approach_lookback_m` further back along the same heading (the servo
+    walks the rest on fresh detections), unless that point or the stretch is not free."""
+    from binwalker.mission.behaviours import approach_pose
+    from binwalker.mission.tracks import Track
+
+    bench = Obstacle("bench", 4.2, 3.3, 0.0)
+    start = Pose2D(4.23, 2.49, 1.47)
+    mission = MissionController(
+        map_from_scene((bench,), None, start), FakeManipulator(), time_limit_s=90.0, can_walk=True
+    )
+    pr = KinematicWorld([], start).proprio()
+    back = mission.cfg.approach_lookback_m
+    assert back > 0.0
+    for item in ((4.85, 3.65), (3.0, 1.0)):
+        p = np.array([*item, 0.0])
+        mission.target = Track(0, "bottle_500ml_crushed", p, None, 0.0, 0.0, p.copy())
+        pose = approach_pose(item, (start.x, start.y), mission._standoff, mission.grid, sweep=0.35)
+        x, y, yaw = mission._approach_goal(pr)
+        assert yaw == pytest.approx(pose[2])
+        assert math.hypot(x - item[0], y - item[1]) == pytest.approx(mission._standoff + back)
+        assert mission._approach_end == pose
+    # an item in a narrow free gap: the point further back is not free, the pose is kept
+    mission.cfg = replace(mission.cfg, approach_lookback_m=5.0)
+    p = np.array([4.85, 3.65, 0.0])
+    mission.target = Track(0, "can_330ml", p, None, 0.0, 0.0, p.copy())
+    assert mission._approach_goal(pr) == mission._approach_end
+
+
+def test_a_pending_item_gone_stale_sends_the_search_back_once() -> None:
+    """hard_02: an item seen, then lost behind a bench on the way round, was neither chosen
+    (not seen for 4 x detection_lost_s) nor looked for (its ground counted as seen). Its
+    ground is now made unseen again, `max_relooks` times per item."""
+    from binwalker.mission.tracks import Track
+
+    mission = _mission(FakeManipulator())
+    cov, cfg = mission.coverage, mission.cfg
+    cov.seen[:] = True
+    p = np.array([3.0, 0.5, 0.0])
+    tr = Track(0, "can_330ml", p, None, 1.0, 1.0, p.copy(), hits=cfg.min_hits)
+    mission.tracks.append(tr)
+    pr = KinematicWorld([], Pose2D()).proprio()
+    near = np.hypot(cov.px - p[0], cov.py - p[1]) <= cfg.relook_radius
+    for t, relooks in ((1.0 + 3 * cfg.detection_lost_s, 0), (1.0 + 5 * cfg.detection_lost_s, 1)):
+        mission._relook_stale_tracks(replace(pr, t=t))
+        assert tr.relooks == relooks
+        assert (not cov.seen[near].any()) == (relooks == 1)
+    cov.seen[:] = True
+    mission._relook_stale_tracks(replace(pr, t=1.0 + 9 * cfg.detection_lost_s))
+    assert tr.relooks == 1 and cov.seen[near].all()  # once only
+
+
 def test_a_target_remembered_from_a_while_ago_is_approached_not_dropped_at_once() -> None:
     """A track last seen 10 s ago (over detection_lost_s, under 4x it) becomes the target:
     the approach gets a fresh detection_lost_s to see it again instead of losing it at once."""
@@ -445,7 +499,12 @@ def test_a_fall_aborts_or_waits_for_the_controller_to_stand_up() -> None:
             assert mission.state == S.ABORTED and "no stand-up" in mission.abort_reason
             continue
         assert mission.state == S.STAND_UP
+        assert not mission.tick(fallen).base.stand_up  # a stumble the policy may still catch
         t = fallen.t
+        for _ in range(60):  # down for more than stand_up_delay_s: the legs are asked
+            t += 0.02
+            act = mission.tick(replace(fallen, t=t))
+        assert act.base.stand_up
         for _ in range(80):  # upright again for more than 1 s
             t += 0.02
             mission.tick(
@@ -454,6 +513,21 @@ def test_a_fall_aborts_or_waits_for_the_controller_to_stand_up() -> None:
                 )
             )
         assert mission.state == S.SEARCH
+        assert not mission.tick(kin.proprio()).base.stand_up
+
+
+def test_a_robot_that_stays_down_gives_up_after_the_stand_up_timeout() -> None:
+    mission = _mission(FakeManipulator(), can_stand_up=True)
+    pr = KinematicWorld([], Pose2D()).proprio()
+    t = 0.0
+    while t < 30.0 and not mission.finished:
+        lying = Proprio(t, np.array([0.0, 0.0, 0.1]), 0.0, 0.0, 1.4, pr.q_arm, 0.0, pr.R_world_base)
+        act = mission.tick(lying)
+        assert mission.finished or mission.state == S.STAND_UP
+        assert act.base.stand_up == (not mission.finished and t >= mission.cfg.stand_up_delay_s)
+        t += 0.02
+    assert mission.state == S.ABORTED and "could not stand up" in mission.abort_reason
+    assert t == pytest.approx(mission.cfg.stand_up_timeout_s, abs=0.1)
 
 
 def _behind_an_invisible_wall() -> tuple[MissionController, KinematicWorld, list[float]]:

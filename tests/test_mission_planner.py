@@ -10,6 +10,8 @@ import pytest
 
 from binwalker.mission.planner import (
     MIN_SPEED,
+    MIN_TURN_IN_PLACE,
+    TURN_DRIFT,
     AccelLimits,
     CommandSmoother,
     Footprint,
@@ -89,6 +91,29 @@ def test_follower_reaches_the_goal_pose() -> None:
     assert ok
     assert math.hypot(pose.x - 4.0, pose.y - 0.5) < 0.08
     assert abs((pose.yaw - math.pi / 2 + math.pi) % (2 * math.pi) - math.pi) < 0.08
+
+
+def test_final_turn_goes_on_while_the_base_drifts_within_twice_the_tolerance() -> None:
+    """hard_02: turning onto the approach heading, the base drifted just past goal_tol (7 cm);
+    the follower then stepped back in with a 0.13 rad/s yaw command, turned again at 0.2 and
+    stepped again, turning 0.03 rad/s in all for 5 s beside the item. Now the approach's turn
+    goes on within TURN_DRIFT (7 cm) past goal_tol, at no less than MIN_TURN_IN_PLACE;
+    aligned there, it steps in."""
+    lim = VelocityLimits(wz_in_place=0.5)
+    path = [(0.0, 0.0), (2.0, 0.0)]
+    tol = {"goal_tol": 0.07, "turn_drift": TURN_DRIFT}
+    for off in (0.0, 0.06, 0.075, 0.13):
+        tw, arrived = follow_path(Pose2D(2.0, -off, 0.12), path, 0.0, lim, **tol)
+        assert not arrived and tw.vx == 0.0 and tw.vy == 0.0
+        assert tw.wz == -MIN_TURN_IN_PLACE  # 1.5 x 0.12 rad would be 0.18 rad/s
+    tw, arrived = follow_path(Pose2D(2.0, -0.075, 0.02), path, 0.0, lim, **tol)
+    assert not arrived and tw.vy == MIN_SPEED.vy  # aligned, outside goal_tol: step in
+    tw, arrived = follow_path(Pose2D(2.0, -0.15, 0.12), path, 0.0, lim, **tol)
+    assert not arrived and tw.vy > 0.0  # beyond TURN_DRIFT: step in, turning on the way
+    assert follow_path(Pose2D(2.0, -0.05, 0.02), path, 0.0, lim, **tol)[1]
+    # without the drift band (search views, the station) it steps in at once
+    tw, _ = follow_path(Pose2D(2.0, -0.075, 0.12), path, 0.0, lim, goal_tol=0.07)
+    assert tw.vy == MIN_SPEED.vy
 
 
 def test_follower_turns_in_place_or_on_an_arc_when_facing_away() -> None:

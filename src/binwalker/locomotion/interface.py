@@ -22,7 +22,8 @@ class BaseCommand:
     """Base command in the base's heading frame.
 
     vx, vy: linear velocity [m/s]; wz: yaw rate [rad/s]; height: offset from the nominal base
-    height 0.35 m [m]; pitch: base pitch, positive nose down [rad].
+    height 0.35 m [m]; pitch: base pitch, positive nose down [rad]. stand_up: the robot has
+    fallen, stand up (leg controllers with `can_stand_up`; the others ignore it).
     """
 
     vx: float = 0.0
@@ -30,6 +31,7 @@ class BaseCommand:
     wz: float = 0.0
     height: float = 0.0
     pitch: float = 0.0
+    stand_up: bool = False
 
 
 class LegController(Protocol):

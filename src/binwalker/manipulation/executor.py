@@ -8,8 +8,9 @@ lift -> load -> release -> rest -> done; any state may go to `failed` (with `fai
 - reach: arm to the pre-grasp, jaws open, while the base goes to the IK's height and pitch.
 - settle: wait for the base, then re-solve grasp / pre-grasp / lift (arm only) from the
   measured base pose: the legs do not reach the commanded height exactly.
-- descend, close (squeeze target), verify (gripper joint: closed on air -> failed), lift,
-  load (`litter-loading`, base back to nominal), release (`open-gripper`), rest (`rest-pose`).
+- descend, close (squeeze target), verify (gripper joint: closed on air -> failed), lift
+  (straight up, then up and back to `RAISE_HEIGHT`: see there), load (`litter-loading`, base
+  back to nominal), release (`open-gripper`), rest (`rest-pose`).
 
 Use (the runtime loop, every control step)::
 
@@ -76,6 +77,13 @@ SETTLE_TOL = 0.004  # [m] base height within this of its value 0.1 s earlier
 START_OFFSETS = ((0.0, 0.0), (-0.01, 0.01), (0.01, -0.01))  # base start offsets [m], [rad]
 PRE_HEIGHTS = (0.12, 0.08, 0.05)  # [m] pre-grasp above the grasp, tried in order
 LIFT_HEIGHTS = (0.15, 0.10, 0.06)  # [m] lift above the grasp, tried in order
+# After the lift the item is raised to this height above the ground [m], `RAISE_BACK` [m]
+# nearer the base, before the loading motion: from the lift pose that motion swings the tool
+# 0.2-0.3 m out beyond the item while it rises through 0.25-0.55 m, and next to a bench it
+# caught the item under the seat (0.43-0.47 m) and flung it (hard_02). From the raised pose
+# the tool stays behind the item until it is above 0.55 m (for items 0.57-0.75 m ahead).
+RAISE_HEIGHT = 0.6
+RAISE_BACK = 0.15
 
 
 @dataclass(frozen=True)
@@ -164,6 +172,7 @@ class GraspExecutor:
         self._q_grasp = self._q_pre = self._q_lift = None
         self._h_hist: list[float] = []
         self._grip_held = 0.0  # gripper angle when the grasp was verified [rad]
+        self._raised = False  # the lift went on to the raised pose
         self._replans = 0
         self.ik_solve_ms: list[float] = []
 
@@ -251,6 +260,7 @@ class GraspExecutor:
                 assert self._q_lift is not None
                 self._start_traj(self._q_lift, SQUEEZE_TARGET, 0.4)
                 self._grip_held = obs.gripper
+                self._raised = False
                 self._go("lift")
         elif s == "lift":
             if obs.gripper > self._grip_held + SLIP_TRAVEL:
@@ -261,6 +271,9 @@ class GraspExecutor:
             elif self._step_traj(dt):
                 if not self._holds(obs):
                     self._fail(f"item lost while lifting (gripper {obs.gripper:.2f} rad)")
+                elif not self._raised and (q_raise := self._raise_pose(obs)) is not None:
+                    self._raised = True
+                    self._start_traj(q_raise, SQUEEZE_TARGET, 0.4)
                 else:
                     self._base = (C.NOMINAL_BASE_HEIGHT + self.base_offset_bias, 0.0)
                     self._start_primitive("litter-loading")
@@ -309,6 +322,23 @@ class GraspExecutor:
         self._base = (chain.grasp.base_height, chain.grasp.base_pitch)
         self._start_traj(chain.pre.q_arm, self.plan.jaw_open, 0.6)
         self._go("reach")
+
+    def _raise_pose(self, obs: RobotObs) -> np.ndarray | None:
+        """Arm joints holding the item `RAISE_BACK` nearer and at `RAISE_HEIGHT` (orientation
+        as lifted) with the base back at its nominal pose, which the base is then sent to; or
+        None where the arm cannot (it then loads from the lift pose, as before)."""
+        assert self.plan is not None and self._q_cmd is not None
+        p = self.plan.lift.p_ground
+        target = ToolTarget(
+            np.array([p[0] - RAISE_BACK, p[1], RAISE_HEIGHT]), self.plan.lift.R_ground
+        )
+        state = IKState(C.NOMINAL_BASE_HEIGHT, 0.0, self._q_cmd[:6])
+        res = self.ik.solve(target, state, allow_base=False)
+        self.ik_solve_ms.append(res.solve_ms)
+        if not res.success:
+            return None
+        self._base = (C.NOMINAL_BASE_HEIGHT + self.base_offset_bias, 0.0)
+        return res.q_arm
 
     def _record(self, chain: GraspChain) -> None:
         self.ik_solve_ms += [r.solve_ms for r in (chain.grasp, chain.pre, chain.lift) if r]

@@ -43,20 +43,23 @@ def make_legs(
     scene: Scene, prefer_policy: bool = True, policy_dir: str | None = None
 ) -> tuple[LegController, bool, str]:
     """The RL locomotion policy (shipped, or from `policy_dir` holding policy.onnx and
-    config.yaml), else `StandingLegs` (cannot walk)."""
+    config.yaml) with the stand-up sequence after falls (`RecoveringLegs`), else
+    `StandingLegs` (cannot walk)."""
     if prefer_policy:
         mod = _module("binwalker.locomotion.policy")
-        if mod is not None and policy_dir is not None:
+        if mod is not None:
             from pathlib import Path
 
-            return mod.LocomotionPolicy(scene.model, scene.index, Path(policy_dir)), True, ""
-        if mod is not None:
-            if not mod.shipped_policy_available():
+            from binwalker.locomotion.recovery import RecoveringLegs
+
+            if policy_dir is None and not mod.shipped_policy_available():
                 reason = (
                     f"no locomotion policy (none shipped in {mod.DEFAULT_POLICY_DIR}): cannot walk"
                 )
                 return StandingLegs(scene.model, scene.index), False, reason
-            return mod.LocomotionPolicy(scene.model, scene.index), True, ""
+            where = mod.DEFAULT_POLICY_DIR if policy_dir is None else Path(policy_dir)
+            policy = mod.LocomotionPolicy(scene.model, scene.index, where)
+            return RecoveringLegs(policy, scene.model, scene.index), True, ""
     reason = "no locomotion policy (binwalker.locomotion.policy not available): cannot walk"
     return StandingLegs(scene.model, scene.index), False, reason
 

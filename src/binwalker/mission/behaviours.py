@@ -179,6 +179,10 @@ class Coverage:
     def mark_view(self, x: float, y: float, yaw: float) -> None:
         self.seen |= self.view(x, y, yaw)
 
+    def forget(self, x: float, y: float, radius: float) -> None:
+        """Count the cells within `radius` [m] of (x, y) as not looked at."""
+        self.seen &= np.hypot(self.px - x, self.py - y) > radius
+
     @property
     def unseen(self) -> np.ndarray:
         return self.candidate & ~self.seen

@@ -42,6 +42,7 @@ from binwalker.mission.interfaces import (
     Proprio,
 )
 from binwalker.mission.planner import (
+    TURN_DRIFT,
     AccelLimits,
     CommandSmoother,
     Footprint,
@@ -102,6 +103,10 @@ class MissionConfig:
     # by `approach_sweep_clearance` (the loading motion's gripper swings out there)
     approach_sweep_m: float = 0.35
     approach_sweep_clearance: float = 0.08
+    # the walk to an approach pose stops this much farther back than the stand-off, where
+    # free: at the stand-off the item lies on the image's bottom edge, and after a walk round
+    # a bench on a stale estimate it was cut off there and never seen again (hard_02)
+    approach_lookback_m: float = 0.25
     settle_speed: float = 0.05  # base speed [m/s] below which the base counts as settled
     settle_s: float = 0.5
     detection_lost_s: float = 6.0
@@ -136,6 +141,10 @@ class MissionConfig:
     view_min_cells: int = 6
     # a view is dropped once the walk there has shown all but this share of its cells
     view_keep_fraction: float = 0.25
+    # a pending item not seen for 4 x detection_lost_s: its ground (this radius [m]) is made
+    # unseen again, so the search goes back to look, at most `max_relooks` times per item
+    relook_radius: float = 0.45
+    max_relooks: int = 1
     stall_s: float = 25.0  # no progress toward a walk goal for this long: blocked
     unstick_s: float = 6.0  # no progress for this long, far from the goal: back off and replan
     unstick_backup_s: float = 1.5  # how long to walk backwards when unsticking
@@ -157,6 +166,13 @@ class MissionConfig:
     station_patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m
     look_s: float = 3.0  # standing still (no walking possible): look this long, then give up
     state_timeout_s: float = 25.0  # an arm state lasting this long is stuck
+    # still down this long after falling: give up (a stand-up sequence takes 5.8 s)
+    stand_up_timeout_s: float = 20.0
+    # down this long before the legs are asked to stand up: a stumble past the fall tilt
+    # that the policy catches by itself must not start the sequence (it folds the legs: in
+    # hard_09 that turned each stumble into a fall)
+    stand_up_delay_s: float = 1.0
+    spill_radius_m: float = 1.5  # ground searched again around a fall
     fall_tilt: float = 0.9  # base tilt from vertical that counts as fallen
     fall_height: float = 0.17  # base height above ground that counts as fallen
     limits: VelocityLimits = field(default_factory=VelocityLimits)
@@ -251,6 +267,7 @@ class MissionController:
         self._t_slow = 0.0
         self._fallen = False
         self._t_upright = 0.0  # last time the base counted as fallen
+        self._t_fell = 0.0  # when the base last went from upright to fallen
         self.fall_count = 0
         self._dropped = False
         prints = list(world.footprints)
@@ -348,6 +365,7 @@ class MissionController:
         )
         motion_done = self.motion is not None and pr.t - self.motion_t0 >= self.motion.duration
         time_up = pr.t >= self.time_limit_s
+        self._relook_stale_tracks(pr)
         exhausted = self._search_exhausted(pr)
         unload_wanted = exhausted or self._time_to_unload(pr)
         if self.operator is not None and self.operator.unload_requested(pr.t):
@@ -376,6 +394,7 @@ class MissionController:
             fallen=self._fallen,
             can_stand_up=self.can_stand_up,
             stood_up=st == S.STAND_UP and not self._fallen and pr.t - self._t_upright > 1.0,
+            stand_up_failed=st == S.STAND_UP and pr.t - self.t_state > cfg.stand_up_timeout_s,
             time_up=time_up,
             walk_blocked=self._blocked is not None,
             motion_failed=self._motion_error is not None,
@@ -393,6 +412,7 @@ class MissionController:
         fallen = pr.tilt > self.cfg.fall_tilt or height < self.cfg.fall_height
         if fallen and not self._fallen:
             self.fall_count += 1
+            self._t_fell = pr.t
         if fallen:
             self._t_upright = pr.t
         self._fallen = fallen
@@ -449,6 +469,25 @@ class MissionController:
         if self.session is None or st.value not in GRASP_PHASES or st == S.IK:
             return False
         return self._phase_past(st.value) or self.session.phase == "failed"
+
+    def _relook_stale_tracks(self, pr: Proprio) -> None:
+        """A pending item not seen for longer than a target may be remembered (lost behind a
+        bench on the way to it) is neither chosen nor looked for: the search has marked its
+        ground seen. Mark that ground unseen again (`max_relooks` times per track) so the
+        search walks to a view of it."""
+        cfg = self.cfg
+        for tr in self.tracks:
+            if (
+                tr.status != TrackStatus.PENDING
+                or tr.hits < cfg.min_hits
+                or tr.relooks >= cfg.max_relooks
+                or pr.t - tr.last_seen <= cfg.detection_lost_s * 4
+            ):
+                continue
+            self.coverage.forget(float(tr.p_world[0]), float(tr.p_world[1]), cfg.relook_radius)
+            tr.relooks += 1
+            tr.events.append("not seen for a while: look again")
+            self._search_done = False
 
     def _search_exhausted(self, pr: Proprio) -> bool:
         if self.operator is not None:
@@ -727,8 +766,12 @@ class MissionController:
         return lo <= p[0] <= hi and abs(p[1]) <= self.cfg.workspace_y
 
     def _approach_goal(self, pr: Proprio) -> tuple[float, float, float] | None:
+        """The approach pose (`approach_pose`), moved back along its heading by
+        `approach_lookback_m` where that point and the stretch to the pose are free: from
+        there the item is well inside the image, and the servo walks the rest on fresh
+        detections."""
         assert self.target is not None
-        return approach_pose(
+        goal = approach_pose(
             (float(self.target.p_world[0]), float(self.target.p_world[1])),
             (float(pr.p_world[0]), float(pr.p_world[1])),
             self._standoff,
@@ -736,7 +779,18 @@ class MissionController:
             sweep=self.cfg.approach_sweep_m,
             sweep_clearance=self.cfg.approach_sweep_clearance,
         )
+        self._approach_end = goal
+        back = self.cfg.approach_lookback_m
+        if goal is None or back <= 0.0:
+            return goal
+        x, y, yaw = goal
+        bx, by = x - back * math.cos(yaw), y - back * math.sin(yaw)
+        if self.grid.is_free(bx, by) and line_free(self.grid, (bx, by), (x, y)):
+            return bx, by, yaw
+        return goal
 
+    # the approach pose itself, when the walk goes to a point `approach_lookback_m` before it
+    _approach_end: tuple[float, float, float] | None = None
     _on_line = False  # walking the straight stretch beside the station (`approach_beside`)
     _stepping = False  # and level with the pose: side-stepping onto it
 
@@ -872,12 +926,18 @@ class MissionController:
         self._start_primitive("rest-pose", self.gripper, pr)
 
     def _enter_stand_up(self, pr: Proprio) -> None:
-        """Only with a leg controller that can recover (`can_stand_up`): stop, arm to rest,
-        and wait until the base has been upright for 1 s; the search then starts again."""
+        """Only with a leg controller that can recover (`can_stand_up`): stop, arm to rest
+        (the legs' stand-up sequence takes the arm over once the base has lain still for
+        `stand_up_delay_s`), and wait until the base has been upright for 1 s; the search then
+        starts again, with the ground around the fall to be looked at again."""
         self._release_target("robot fell")
         self.session = None
         if self.manip is not None:
             self._start_primitive("rest-pose", self.gripper, pr)
+        # lying on its side, the cabinet may spill: the search looks at the ground around again
+        x, y = float(pr.p_world[0]), float(pr.p_world[1])
+        self.coverage.forget(x, y, self.cfg.spill_radius_m)
+        self._search_done = False
 
     # --- actuation -------------------------------------------------------------------------
     def _act(self, pr: Proprio) -> Actuation:
@@ -899,7 +959,15 @@ class MissionController:
             twist = self._walk(pr)
         twist = self.smoother.step(twist, dt)  # operator commands too: keys jump by 0.1
         cmd = BaseCommand(
-            vx=twist.vx, vy=twist.vy, wz=twist.wz, height=self.goal.height, pitch=self.goal.pitch
+            vx=twist.vx,
+            vy=twist.vy,
+            wz=twist.wz,
+            height=self.goal.height,
+            pitch=self.goal.pitch,
+            stand_up=self.state == S.STAND_UP
+            and self._fallen
+            and self._prev is not None
+            and self._prev.t - self._t_fell >= self.cfg.stand_up_delay_s,
         )
         return Actuation(cmd, self.goal.q_arm.copy(), self.gripper)
 
@@ -1032,6 +1100,9 @@ class MissionController:
             if ok:
                 return servo_to_item(p, self._standoff, lim, 0.6 * self.cfg.workspace_y)
             self._servo_refused = True
+            end = self._approach_end
+            if arrived and end is not None and self._path_goal != end:
+                self._set_goal(end)  # no servo from the look-back pose: walk on to the pose
         if self._path_goal is None:
             goal = self._approach_goal(pr)
             if goal is None:
@@ -1101,8 +1172,16 @@ class MissionController:
                 self._block("no path on the map")
                 return Twist()
             self._path = path
+        # the approach's tight final turn drifted in and out of its tolerance (hard_02)
+        drift = TURN_DRIFT if self.state in (S.APPROACH, S.REPOSITION) else 0.0
         twist, self._arrived = follow_path(
-            pose, self._path, gyaw, self.cfg.limits, goal_tol=final_tol, yaw_tol=yaw_tol
+            pose,
+            self._path,
+            gyaw,
+            self.cfg.limits,
+            goal_tol=final_tol,
+            yaw_tol=yaw_tol,
+            turn_drift=drift,
         )
         return twist
 

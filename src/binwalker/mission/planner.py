@@ -228,6 +228,12 @@ class Twist:
 
 
 MIN_SPEED = Twist(0.1, 0.1, 0.15)  # a learned policy stands still for smaller commands
+# Turning in place onto a goal heading: the shipped policy turns at about half its command
+# below 0.5 rad/s (0.15 -> 0.07, 0.3 -> 0.16 rad/s measured) and its base drifts 6-11 cm in
+# 4 s of it. At 0.15-0.25 rad/s the final turn drifted out of the goal tolerance before it was
+# done, the follower stepped back in, and it never arrived (hard_02: 5 s beside an item).
+MIN_TURN_IN_PLACE = 0.3  # [rad/s]
+TURN_DRIFT = 0.07  # [m] the approach's final turn goes on while the base is this far past
 
 
 def in_frame(frame: Pose2D, x: float, y: float) -> tuple[float, float]:
@@ -253,30 +259,32 @@ def follow_path(
     yaw_tol: float = 0.08,
     min_speed: Twist = MIN_SPEED,
     arc_speed: float = 0.0,
+    turn_drift: float = 0.0,
 ) -> tuple[Twist, bool]:
     """Pure-pursuit command toward `path` (world points) from `pose`; returns (twist, arrived).
 
     Far from the end the base turns toward a look-ahead point and walks forward (slowing when
     the heading error is large, turning in place above 1.2 rad, or on an arc at `arc_speed`).
     Within 0.4 m of the end it moves omnidirectionally onto the end point, then turns to
-    `goal_yaw` (if given). Nonzero commands near the end are at least `min_speed` (a learned
-    policy may not track tinier ones).
+    `goal_yaw` (if given) in place, at least `MIN_TURN_IN_PLACE`; with `turn_drift` > 0 [m]
+    (e.g. `TURN_DRIFT`) a turn goes on while the base stays within that past `goal_tol` (it
+    drifts as it turns).
+    Other nonzero commands near the end are at least `min_speed` (a learned policy may not
+    track tinier ones).
     """
     # how far the end is *along the path*: a path that passes near its own end (round the
     # station box, then back along its side) must not switch to the end-point mode early
     dist_end = remaining_length(path, (pose.x, pose.y))
-    if dist_end < goal_tol:
-        if goal_yaw is None:
-            return Twist(), True
-        e_yaw = wrap(goal_yaw - pose.yaw)
+    e_yaw = 0.0 if goal_yaw is None else wrap(goal_yaw - pose.yaw)
+    if dist_end < goal_tol or (dist_end < goal_tol + turn_drift and abs(e_yaw) >= yaw_tol):
         if abs(e_yaw) < yaw_tol:
             return Twist(), True
-        return Twist(wz=at_least(1.5 * e_yaw, min_speed.wz, limits.wz_in_place)), False
+        wz_min = max(min_speed.wz, MIN_TURN_IN_PLACE)
+        return Twist(wz=at_least(1.5 * e_yaw, wz_min, limits.wz_in_place)), False
     if dist_end < 0.4:
         bx, by = in_frame(pose, *path[-1])  # error in the base frame
         vx = at_least(1.2 * bx, min_speed.vx, limits.vx) if abs(bx) > goal_tol / 2 else 0.0
         vy = at_least(1.2 * by, min_speed.vy, limits.vy) if abs(by) > goal_tol / 2 else 0.0
-        e_yaw = 0.0 if goal_yaw is None else wrap(goal_yaw - pose.yaw)
         return Twist(vx, vy, float(np.clip(1.0 * e_yaw, -limits.wz, limits.wz))), False
     target = _lookahead_point(pose, path, lookahead)
     heading = math.atan2(target[1] - pose.y, target[0] - pose.x)

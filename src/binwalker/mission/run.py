@@ -147,7 +147,8 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     wall = time.perf_counter() - wall0
     report = build_report(scenario, mission, scorer, loop, wall, opts.video)
     report["segmenter"] = subs.segmenter or None
-    report["locomotion"] = type(subs.legs).__name__
+    report["locomotion"] = type(getattr(subs.legs, "inner", subs.legs)).__name__
+    report["stand_ups"] = int(getattr(subs.legs, "stand_ups", 0))
     return report
 
 

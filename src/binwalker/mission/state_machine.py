@@ -66,6 +66,7 @@ class Facts:
     fallen: the base is tilted or low enough to count as fallen.
     can_stand_up: a stand-up controller exists.
     stood_up: the stand-up controller reports the robot upright again.
+    stand_up_failed: standing up has taken far longer than its sequences (the robot stays down).
     time_up: the scenario's time limit is reached.
     walk_blocked: no path exists / the walk made no progress for too long.
     motion_failed: the manipulation layer could not produce this state's arm motion (e.g. a
@@ -91,6 +92,7 @@ class Facts:
     fallen: bool = False
     can_stand_up: bool = False
     stood_up: bool = False
+    stand_up_failed: bool = False
     time_up: bool = False
     walk_blocked: bool = False
     motion_failed: bool = False
@@ -107,6 +109,7 @@ GUARDS: dict[str, Guard] = {
     "motion_failed": lambda f: f.motion_failed,
     "state_timeout": lambda f: f.state_timeout,
     "stood_up": lambda f: f.stood_up,
+    "stand_up_failed": lambda f: f.stand_up_failed,
     "has_target": lambda f: f.has_target,
     "go_unload": lambda f: f.unload_wanted and f.carrying and f.has_station,
     "nothing_left": lambda f: f.search_exhausted and not f.has_target,
@@ -183,6 +186,7 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition(S.UNLOAD_REST_POSE, "motion_done", S.SEARCH, "arm in walking pose"),
     # --- recovery ----------------------------------------------------------------------------
     Transition(S.STAND_UP, "stood_up", S.SEARCH, "upright again"),
+    Transition(S.STAND_UP, "stand_up_failed", S.ABORTED, "robot fallen, could not stand up"),
 )
 
 

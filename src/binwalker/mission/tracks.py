@@ -33,6 +33,7 @@ class Track:
     attempts: int = 0
     repositions: int = 0
     losses: int = 0
+    relooks: int = 0  # times the search was sent back to look for it
     failure: str | None = None
     t_targeted: float | None = None
     events: list[str] = field(default_factory=list)

@@ -202,13 +202,17 @@ class RuntimeLoop:
         t0 = self._clock("mission", t0)
         self.legs.set_command(act.base)
         self.legs.update(data)
-        if self.arm_servo is not None and act.q_arm is not None and act.q_gripper is not None:
-            self.arm_servo(self.model, data, idx, np.append(act.q_arm, act.q_gripper))
+        q_arm, q_gripper = act.q_arm, act.q_gripper
+        override = getattr(self.legs, "arm_override", None)  # standing up: it needs the arm
+        if override is not None:
+            q_arm, q_gripper = override[:6], float(override[6])
+        if self.arm_servo is not None and q_arm is not None and q_gripper is not None:
+            self.arm_servo(self.model, data, idx, np.append(q_arm, q_gripper))
         else:
-            if act.q_arm is not None and idx.arm_ctrl is not None:
-                data.ctrl[idx.arm_ctrl] = act.q_arm
-            if act.q_gripper is not None and idx.gripper_ctrl is not None:
-                data.ctrl[idx.gripper_ctrl] = act.q_gripper
+            if q_arm is not None and idx.arm_ctrl is not None:
+                data.ctrl[idx.arm_ctrl] = q_arm
+            if q_gripper is not None and idx.gripper_ctrl is not None:
+                data.ctrl[idx.gripper_ctrl] = q_gripper
         t0 = self._clock("legs", t0)
         for _ in range(self.control_decimation):
             mujoco.mj_step(self.model, data)

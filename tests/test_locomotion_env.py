@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -155,3 +156,35 @@ def test_curriculum_rows_are_saved_with_checkpoints_and_restored_on_resume(tmp_p
         _keep_curriculum(Runner(), resumed, tmp_path, resume=False, start_level=6)
     with pytest.raises(ValueError, match="rough terrain"):
         _keep_curriculum(Runner(), LocomotionEnv(_small(make_flat_cfg())), tmp_path, False, 1)
+
+
+def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: Path) -> None:
+    import shutil
+
+    from binwalker.locomotion.export import export_policy
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+    from binwalker.locomotion.train import EXPORT_CHECKPOINT, latest_checkpoint, train
+
+    shipped = tmp_path / "shipped"  # the shipped actor alone (no run checkpoint beside it)
+    shutil.copytree(DEFAULT_POLICY_DIR, shipped, ignore=shutil.ignore_patterns(EXPORT_CHECKPOINT))
+    small = {"num_envs": 8, "randomization.num_model_variants": 2}
+    run = tmp_path / "run"
+    report = train(run, 1, init_from=shipped, critic_warmup=1, env_overrides=small)
+    first = json.loads((shipped / "train_report.json").read_text())["iterations_total"]
+    assert report["runs"][-1]["start_iteration"] == first
+    ckpt = latest_checkpoint(run)
+    state = torch.load(ckpt, weights_only=True)
+    exported = torch.jit.load(str(shipped / "policy.pt")).state_dict()
+    for key, value in exported.items():  # the warm-up left the actor as it was
+        assert torch.equal(state["actor_state_dict"][key], value), key
+    export_policy(ckpt, run, tmp_path / "out")
+    assert (tmp_path / "out" / EXPORT_CHECKPOINT).is_file()
+    again = tmp_path / "again"  # from an export with its run state: critic and optimizer too
+    train(again, 1, init_from=tmp_path / "out", env_overrides=small)
+    report = json.loads((again / "train_report.json").read_text())
+    assert report["runs"][-1]["start_iteration"] == state["iter"] + 1
+    assert report["runs"][-1]["critic_warmup"] == 0
+    with pytest.raises(ValueError, match="not an rsl-rl PPO checkpoint"):
+        bad = tmp_path / "bad.pt"
+        torch.save({"weights": torch.zeros(2)}, bad)
+        train(tmp_path / "bad_run", 1, init_from=bad, env_overrides=small)

@@ -9,7 +9,7 @@ import pytest
 from binwalker.robot import constants as C
 from binwalker.robot.assembly import RobotConfig
 from binwalker.robot.camera import R_MJCAM_TO_OPTICAL
-from binwalker.runtime.render import Views
+from binwalker.runtime.render import Views, decimated_copy
 from binwalker.world.litter import LITTER, LITTER_TYPES, litter_ground_truth
 from binwalker.world.scene import (
     LitterPlacement,
@@ -139,3 +139,34 @@ def test_a_kicked_bottle_stops_rolling(kind: str) -> None:
     p1 = litter_ground_truth(m, d, name, kind).pos_world
     assert 0.05 < np.linalg.norm(p1[:2] - p0[:2]) < 1.0
     assert np.linalg.norm(d.qvel[qv : qv + 3]) < 0.02
+
+
+def test_the_video_model_draws_the_robot_with_far_fewer_triangles() -> None:
+    scene = build_scene(SceneConfig())
+    data = mujoco.MjData(scene.model)
+    scene.reset(data)
+    mujoco.mj_forward(scene.model, data)
+    drawn = decimated_copy(scene.model)
+    assert drawn.mesh_facenum.sum() < 0.1 * scene.model.mesh_facenum.sum()
+    assert (drawn.nbody, drawn.ngeom, drawn.nq) == (
+        scene.model.nbody,
+        scene.model.ngeom,
+        scene.model.nq,
+    )
+    assert np.array_equal(scene.model.mesh_facenum, build_scene(SceneConfig()).model.mesh_facenum)
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.distance, cam.azimuth, cam.elevation = 1.5, 135.0, -28.0
+    cam.lookat[:] = data.qpos[:3]
+    opt = mujoco.MjvOption()
+    opt.geomgroup[:] = 0
+    opt.geomgroup[2] = 1  # the robot's visual meshes only
+    masks = []
+    for model in (scene.model, drawn):
+        with mujoco.Renderer(model, 240, 320) as r:
+            r.enable_segmentation_rendering()
+            r.update_scene(data, camera=cam, scene_option=opt)
+            masks.append(r.render()[..., 0] >= 0)
+    full, simple = masks
+    assert full.sum() > 2000  # the robot fills a good part of the view
+    assert (full ^ simple).sum() < 0.1 * full.sum()  # and the simplified one nearly the same

@@ -28,6 +28,7 @@ def _train(args: argparse.Namespace) -> int:
         init_std_scale=args.init_std_scale,
         env_overrides=_parse_env_overrides(args.env),
         start_level=args.start_level,
+        critic_warmup=args.critic_warmup,
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -69,7 +70,18 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--num-envs", type=int, default=None)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--resume", action="store_true", help="continue the run in --run-dir")
-    p.add_argument("--init-from", default=None, help="checkpoint to start a new run from")
+    p.add_argument(
+        "--init-from",
+        default=None,
+        help="checkpoint to start a new run from, or an exported policy folder (actor only, "
+        "e.g. src/binwalker/assets/locomotion)",
+    )
+    p.add_argument(
+        "--critic-warmup",
+        type=int,
+        default=50,
+        help="with --init-from an exported policy: iterations in which only the new critic learns",
+    )
     p.add_argument(
         "--reward",
         action="append",

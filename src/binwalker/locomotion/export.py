@@ -46,7 +46,7 @@ def export_policy(checkpoint: Path, run_dir: Path, out_dir: Path) -> dict[str, A
     run_config = yaml.safe_load(config_path.read_text())
     actor = load_actor(checkpoint, run_config)
     out_dir.mkdir(parents=True, exist_ok=True)
-    onnx_module = actor.as_onnx(verbose=False).to("cpu").eval()
+    onnx_module = actor.as_onnx().to("cpu").eval()
     dummy = onnx_module.get_dummy_inputs()
     torch.onnx.export(
         onnx_module,
@@ -62,6 +62,9 @@ def export_policy(checkpoint: Path, run_dir: Path, out_dir: Path) -> dict[str, A
     jit_module = torch.jit.script(actor.as_jit().to("cpu").eval())
     jit_module.save(str(out_dir / "policy.pt"))
     shutil.copy(config_path, out_dir / "config.yaml")
+    # the whole run state (critic and optimizer too): `train locomotion --init-from OUT_DIR`
+    # goes on from it; loaded with torch's safe loader
+    shutil.copy(checkpoint, out_dir / "checkpoint.pt")
     report = run_dir / "train_report.json"
     if report.is_file():
         shutil.copy(report, out_dir / "train_report.json")

@@ -59,6 +59,73 @@ def latest_checkpoint(run_dir: Path) -> Path | None:
     return ckpts[-1] if ckpts else None
 
 
+def load_checkpoint(runner: Any, path: Path) -> None:
+    """Load a run checkpoint (actor, critic, optimizer, iteration) with torch's safe loader."""
+    data = torch.load(path, map_location="cpu", weights_only=True)
+    if not isinstance(data, dict) or "actor_state_dict" not in data:
+        raise ValueError(f"{path} is not an rsl-rl PPO checkpoint (no 'actor_state_dict')")
+    runner.alg.load(data, None, True)
+    runner.current_learning_iteration = int(data["iter"])
+
+
+EXPORT_CHECKPOINT = (
+    "checkpoint.pt"  # the run checkpoint `binwalker export` copies beside the policy
+)
+
+
+def is_exported_policy(path: Path) -> bool:
+    """True for a folder made by `binwalker export`, or its policy.pt."""
+    if path.is_file() and path.name != "policy.pt":
+        return False
+    folder = path if path.is_dir() else path.parent
+    return (folder / "policy.pt").is_file() and (folder / "export.json").is_file()
+
+
+def init_actor_from_export(runner: Any, path: Path) -> int:
+    """Copy an exported actor (TorchScript: normaliser + MLP) into the runner's actor.
+
+    Returns the iteration the exported policy was trained to (0 when its report lacks it).
+    The action noise stays the new run's (`init_std` x `--init-std-scale`).
+    """
+    folder = path if path.is_dir() else path.parent
+    exported = torch.jit.load(str(folder / "policy.pt"), map_location="cpu")
+    source = exported.state_dict()
+    actor = runner.alg.actor
+    target = actor.state_dict()
+    missing = [k for k in source if k not in target]
+    if missing:
+        raise ValueError(f"{folder}/policy.pt does not match this run's actor: {missing[:3]}")
+    for key, value in source.items():
+        if target[key].shape != value.shape:
+            raise ValueError(
+                f"{folder}/policy.pt: {key} has shape {tuple(value.shape)}, "
+                f"this run's actor expects {tuple(target[key].shape)} (another observation?)"
+            )
+    actor.load_state_dict({**target, **source})
+    report = folder / "train_report.json"
+    if report.is_file():
+        return int(json.loads(report.read_text()).get("iterations_total", 0))
+    return 0
+
+
+class frozen_actor:  # noqa: N801 - used as a context manager
+    """Hold the actor (weights, noise, observation normaliser) while the critic alone learns."""
+
+    def __init__(self, runner: Any) -> None:
+        self.actor = runner.alg.actor
+        self.params = list(self.actor.parameters())
+
+    def __enter__(self) -> None:
+        for p in self.params:
+            p.requires_grad_(False)
+        self.actor.update_normalization = lambda *args, **kwargs: None  # instance attribute
+
+    def __exit__(self, *exc: object) -> None:
+        for p in self.params:
+            p.requires_grad_(True)
+        del self.actor.update_normalization  # the class's method again
+
+
 def _load_run_config(run_dir: Path) -> tuple[LocomotionEnvConfig, dict[str, Any]]:
     path = run_dir / "config.yaml"
     if not path.is_file():
@@ -118,8 +185,13 @@ def train(
     init_std_scale: float | None = None,
     env_overrides: dict[str, Any] | None = None,
     start_level: int | None = None,
+    critic_warmup: int = 50,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
+
+    init_from: a checkpoint of a run (actor, critic and optimizer), or an exported policy
+        folder (`binwalker export`, e.g. the shipped one): then only the actor is taken and a
+        fresh critic learns for the first `critic_warmup` iterations with the actor frozen.
 
     reward_overrides: reward weights replacing the defaults of a new run (`--reward k=v`).
     env_overrides: env settings of a new run by dotted key
@@ -169,9 +241,18 @@ def train(
     threads_for_update(runner, update_threads)
     _keep_curriculum(runner, env, run_dir, resume, start_level)
     start_it = 0
+    warmup = 0
     ckpt = latest_checkpoint(run_dir) if resume else init_from
-    if ckpt is not None:
-        runner.load(str(ckpt))  # our own checkpoint (optimizer state included)
+    if ckpt is not None and not resume and is_exported_policy(ckpt):
+        folder = ckpt if ckpt.is_dir() else ckpt.parent
+        if (folder / EXPORT_CHECKPOINT).is_file():  # exported with its whole run state
+            ckpt = folder / EXPORT_CHECKPOINT
+    if ckpt is not None and not resume and is_exported_policy(ckpt):
+        start_it = init_actor_from_export(runner, ckpt)
+        runner.current_learning_iteration = start_it
+        warmup = critic_warmup
+    elif ckpt is not None:
+        load_checkpoint(runner, ckpt)  # our own checkpoint (optimizer state included)
         start_it = runner.current_learning_iteration + 1
         runner.current_learning_iteration = start_it
     if init_std_scale is not None and not resume:
@@ -185,7 +266,16 @@ def train(
     interrupted = False
     previous_handler = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
-        runner.learn(num_learning_iterations=iterations, init_at_random_ep_len=not resume)
+        if warmup > 0:  # a fresh critic learns the values of the imported actor first
+            with frozen_actor(runner):
+                runner.learn(num_learning_iterations=warmup, init_at_random_ep_len=True)
+            runner.alg.learning_rate = ppo_cfg["algorithm"]["learning_rate"]
+            for group in runner.alg.optimizer.param_groups:
+                group["lr"] = runner.alg.learning_rate
+        runner.learn(
+            num_learning_iterations=iterations - warmup,
+            init_at_random_ep_len=not resume and warmup == 0,
+        )
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep the work done so far
         interrupted = True
         runner.save(str(run_dir / f"model_{runner.current_learning_iteration}.pt"))
@@ -212,6 +302,7 @@ def train(
                 "iterations": iterations,
                 "wall_time_s": wall,
                 "init_from": str(init_from or ""),
+                "critic_warmup": warmup,
                 "init_std_scale": init_std_scale,
             },
         ],

@@ -26,7 +26,8 @@ def _load_scenario(arg: str) -> Scenario:
 def _summary(report: dict[str, Any]) -> str:
     lines = [
         f"scenario {report['scenario']}: collected {report['collected']}/{report['total']}, "
-        f"unloaded {report['unloaded']}, falls {report['falls']}, "
+        f"unloaded {report['unloaded']}, falls {report['falls']} "
+        f"(stood up {report.get('stand_ups', 0)} times), "
         f"sim {report['sim_time_s']} s, wall {report['wall_time_s']} s, "
         f"final state {report['final_state']}"
     ]
@@ -140,7 +141,7 @@ def benchmark(
     for name in suite_names:
         scenarios = scn.suite(name)[: limit or None]
         rows, success, total, cycles, falls, wall, sim = [], 0, 0, [], 0, 0.0, 0.0
-        collected = 0
+        collected = stand_ups = 0
         notes: set[str] = set()
         reports = _reports([(sc, segmenter, policy_dir) for sc in scenarios], jobs)
         for sc, rep in zip(scenarios, reports, strict=True):
@@ -149,6 +150,7 @@ def benchmark(
             total += rep["total"]
             cycles += [i["cycle_time_s"] for i in rep["items"] if i["cycle_time_s"] is not None]
             falls += rep["falls"]
+            stand_ups += rep.get("stand_ups", 0)
             wall += rep["wall_time_s"]
             sim += rep["sim_time_s"]
             notes.update(rep["notes"])
@@ -162,11 +164,13 @@ def benchmark(
                         "unloaded",
                         "total",
                         "falls",
+                        "stand_ups",
                         "sim_time_s",
                         "wall_time_s",
                         "final_state",
                         "abort_reason",
                     )
+                    if k in rep
                 }
             )
             # why the items that did not reach the station failed, and when unloading began
@@ -187,6 +191,7 @@ def benchmark(
             "items_collected_rate": collected / total if total else None,
             "cycle_time_s_mean": sum(cycles) / len(cycles) if cycles else None,
             "falls": falls,
+            "stand_ups": stand_ups,
             "sim_time_s": round(sim, 1),
             "wall_time_s": round(wall, 1),
             "notes": sorted(notes),

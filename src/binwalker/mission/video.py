@@ -12,6 +12,7 @@ import numpy as np
 
 from binwalker.robot import constants as C
 from binwalker.robot.camera import R_MJCAM_TO_OPTICAL
+from binwalker.runtime.render import decimated_copy
 from binwalker.world.scene import Scene
 
 
@@ -34,10 +35,12 @@ class VideoRecorder:
         self.model = scene.model
         self.mission = mission
         self.w, self.h = size
-        # one renderer, shadows off: ~5x cheaper than the default on software GL
-        self.renderer = mujoco.Renderer(scene.model, self.h, self.w)
+        # one renderer, shadows off: ~5x cheaper than the default on software GL; the robot's
+        # meshes simplified for drawing (`decimated_copy`: 135 -> 54 ms a frame, measured)
+        drawn = decimated_copy(scene.model)
+        self.renderer = mujoco.Renderer(drawn, self.h, self.w)
         # onboard view when no fresh perception frame exists: half size, upscaled (4x cheaper)
-        self.small = mujoco.Renderer(scene.model, self.h // 2, self.w // 2)
+        self.small = mujoco.Renderer(drawn, self.h // 2, self.w // 2)
         self.follow = mujoco.MjvCamera()
         self.follow.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.follow.distance, self.follow.azimuth, self.follow.elevation = 3.0, 135.0, -28.0

@@ -2,11 +2,53 @@
 
 from __future__ import annotations
 
+import copy
+
 import cv2
 import mujoco
 import numpy as np
 
 from binwalker.robot import constants as C
+
+
+def decimated_copy(model: mujoco.MjModel, cells: int = 28, min_faces: int = 1000) -> mujoco.MjModel:
+    """A copy of `model` for drawing only, its large meshes simplified by vertex clustering.
+
+    Each mesh with at least `min_faces` triangles has its vertices merged on a grid of `cells`
+    cells along its longest side (each cluster drawn at its mean, with its first vertex's
+    normal); triangles that collapse are dropped. The robot's visual meshes (127 k triangles)
+    made a third-person frame ~4x dearer than an onboard one on software GL. Render with the
+    simulation's own MjData: the copy has the same bodies, geoms and sizes.
+    """
+    out = copy.deepcopy(model)
+    for i in range(out.nmesh):
+        fa, fn = int(out.mesh_faceadr[i]), int(out.mesh_facenum[i])
+        if fn < min_faces:
+            continue
+        va, vn = int(out.mesh_vertadr[i]), int(out.mesh_vertnum[i])
+        v = out.mesh_vert[va : va + vn]
+        lo = v.min(axis=0)
+        size = float((v.max(axis=0) - lo).max()) / cells
+        if size <= 0.0:
+            continue
+        keys = np.floor((v - lo) / size).astype(np.int64)
+        _, first, inv = np.unique(keys, axis=0, return_index=True, return_inverse=True)
+        inv = inv.reshape(-1)
+        mean = np.zeros((len(first), 3))
+        np.add.at(mean, inv, v)
+        mean /= np.bincount(inv, minlength=len(first))[:, None]
+        out.mesh_vert[va + first] = mean
+        tri = first[inv][out.mesh_face[fa : fa + fn]]  # corners moved to their cluster's vertex
+        keep = (tri[:, 0] != tri[:, 1]) & (tri[:, 1] != tri[:, 2]) & (tri[:, 0] != tri[:, 2])
+        _, unique = np.unique(np.sort(tri[keep], axis=1), axis=0, return_index=True)
+        rows = np.flatnonzero(keep)[np.sort(unique)]
+        k = len(rows)
+        out.mesh_face[fa : fa + k] = tri[rows]
+        out.mesh_facenormal[fa : fa + k] = out.mesh_facenormal[fa + rows]
+        if out.mesh_texcoordnum[i] > 0:
+            out.mesh_facetexcoord[fa : fa + k] = out.mesh_facetexcoord[fa + rows]
+        out.mesh_facenum[i] = k
+    return out
 
 
 class Views:

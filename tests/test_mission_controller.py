@@ -218,6 +218,25 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
     assert abs(rel[0]) <= cfg.station_tol + 0.02
 
 
+def test_an_operator_count_ends_the_search_once_that_many_are_collected() -> None:
+    items = [(1.5, 0.1), (3.4, -0.4), (0.8, 2.2)]
+    from binwalker.mission.controller import MissionConfig
+
+    manip = FakeManipulator()
+    full = _mission(manip)
+    _run(full, KinematicWorld(items, Pose2D()), manip, 400.0)
+    manip = FakeManipulator()
+    counted = _mission(manip, cfg=MissionConfig(collect_count=2))
+    world = KinematicWorld(items, Pose2D())
+    _run(counted, world, manip, 400.0)
+    assert full.state == counted.state == S.DONE
+    statuses = [tr.status for tr in counted.tracks]
+    assert statuses.count(TrackStatus.UNLOADED) == 2  # two collected, unloaded, then done
+    assert TrackStatus.LOADED not in statuses
+    assert world.t < full.history[-1].t  # done sooner than the search of the whole area
+    assert counted.coverage.fraction_seen() < full.coverage.fraction_seen()
+
+
 @pytest.mark.parametrize("drops", [1, 3])
 def test_an_item_dropped_while_loading_is_tried_again_while_attempts_last(drops: int) -> None:
     # The item falls back onto its spot (the world leaves it there); its track must stay open:

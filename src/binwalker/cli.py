@@ -62,7 +62,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """The main job: the mission demo (built-in picnic scenario, report + video in a run folder)."""
     from binwalker.mission.cli import demo
 
-    return demo(args.out, seed=args.seed)
+    if args.collect < 0:
+        print("error: --collect must be >= 0 (0: search the whole area)", file=sys.stderr)
+        return 2
+    return demo(args.out, seed=args.seed, collect=args.collect)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -82,6 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="the main job: the simulated litter-collection demo")
     p.add_argument("--out", default="runs", help="parent folder of the run folder")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--collect",
+        type=int,
+        default=3,
+        help="end the search once N items are collected (default 3, the demo's bottles; "
+        "0: search the whole picnic area)",
+    )
     p.set_defaults(func=cmd_demo)
 
     groups = {"top": sub}

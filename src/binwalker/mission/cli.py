@@ -57,6 +57,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             print("error: --time-limit must be > 0 s", file=sys.stderr)
             return 2
         scenario = Scenario(scenario.name, args.time_limit, scenario.scene)
+    if args.collect is not None and args.collect < 0:
+        print("error: --collect must be >= 0 (0: search the whole area)", file=sys.stderr)
+        return 2
     operator, key_cb = None, None
     if args.commands:
         try:
@@ -92,6 +95,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         segmenter=args.segmenter,
         progress=not args.json,
         policy_dir=args.policy,
+        mission=_mission_cfg(args.collect),
     )
     report = run_scenario(scenario, opts)
     if args.json:
@@ -99,6 +103,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(_summary(report))
     return 0
+
+
+def _mission_cfg(collect: int | None) -> Any:
+    """The mission settings of `--collect N` (0 or None: search the whole area)."""
+    from binwalker.mission.controller import MissionConfig
+
+    if collect is not None and collect < 0:
+        raise ValueError(f"--collect must be >= 0 (0: search the whole area), got {collect}")
+    return MissionConfig(collect_count=collect or None)
 
 
 def _run_one(job: tuple[Any, str, str | None]) -> dict[str, Any]:
@@ -233,11 +246,21 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
     return 0
 
 
+DEMO_COLLECT = 3  # the demo's operator asks for its three bottles
+
+
 def demo(
-    out: str | Path = "runs", seed: int = 0, segmenter: str = "auto", policy_dir: str | None = None
+    out: str | Path = "runs",
+    seed: int = 0,
+    segmenter: str = "auto",
+    policy_dir: str | None = None,
+    collect: int | None = DEMO_COLLECT,
 ) -> int:
     """The main job: the built-in picnic scenario (three bottles, unloading), headless, with
-    progress; writes report.json, scenario.yaml and demo.mp4 into a new run folder."""
+    progress; writes report.json, scenario.yaml and demo.mp4 into a new run folder.
+
+    collect: the search ends once this many items are collected (0 or None: it covers the
+    whole picnic area, ~150 s more of simulated time, as the benchmark suites do)."""
     from binwalker.mission import scenario as scn
     from binwalker.mission.run import RunOptions, run_scenario
     from binwalker.world.scene import picnic_config
@@ -256,6 +279,7 @@ def demo(
         progress=True,
         segmenter=segmenter,
         policy_dir=policy_dir,
+        mission=_mission_cfg(collect),
     )
     report = run_scenario(sc, opts)
     (run_dir / "report.json").write_text(json.dumps(report, indent=2))
@@ -290,6 +314,13 @@ def register(groups: dict[str, Any]) -> None:
     )
     p.add_argument("--segmenter", default="auto", help="perception segmenter: auto|yolo|gt")
     p.add_argument("--time-limit", type=float, default=None, help="override time_limit_s [s]")
+    p.add_argument(
+        "--collect",
+        type=int,
+        default=None,
+        help="end the search once N items are collected (the operator's count; default: "
+        "search the whole area)",
+    )
     p.add_argument(
         "--policy",
         default=None,

@@ -134,6 +134,10 @@ class MissionConfig:
     # path cut past the box's corner and the robot's nose pushed against its wall for 25 s
     station_clearance: float = 0.45
     search_margin: float = 0.8  # search area: bounding box of the map's objects grown by this
+    # how many items the operator asks for (`binwalker run --collect N`, the demo's three
+    # bottles): once that many are in the cabinet or unloaded, the search ends (then the
+    # unloading, then done). None: the search covers the whole area, as in the benchmarks
+    collect_count: int | None = None
     # next-best-view search (`ViewPlanner`): lattice of viewpoints, views showing fewer unseen
     # 0.25 m cells than `view_min_cells` are not worth walking to (the search is then done)
     view_spacing: float = 0.5
@@ -490,6 +494,9 @@ class MissionController:
             self._search_done = False
 
     def _search_exhausted(self, pr: Proprio) -> bool:
+        wanted = self.cfg.collect_count
+        if wanted is not None and len(self.carrying) + len(self.unloaded_tracks) >= wanted:
+            return True
         if self.operator is not None:
             return self.operator.finished(pr.t)
         if not self.can_walk:  # it can only look from where it stands, each time it searches

@@ -219,9 +219,9 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
 
 
 def test_an_operator_count_ends_the_search_once_that_many_are_collected() -> None:
-    items = [(1.5, 0.1), (3.4, -0.4), (0.8, 2.2)]
     from binwalker.mission.controller import MissionConfig
 
+    items = [(1.5, 0.1), (3.4, -0.4), (0.8, 2.2)]
     manip = FakeManipulator()
     full = _mission(manip)
     _run(full, KinematicWorld(items, Pose2D()), manip, 400.0)

@@ -62,13 +62,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     """The main job: the mission demo (built-in picnic scenario, report + video in a run folder)."""
     from binwalker.mission.cli import demo
 
-    if args.collect < 0:
-        print("error: --collect must be >= 0 (0: search the whole area)", file=sys.stderr)
-        return 2
     return demo(args.out, seed=args.seed, collect=args.collect)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from binwalker.mission.cli import DEMO_COLLECT, collect_count
+
     parser = argparse.ArgumentParser(prog="binwalker", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -87,10 +86,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--collect",
-        type=int,
-        default=3,
-        help="end the search once N items are collected (default 3, the demo's bottles; "
-        "0: search the whole picnic area)",
+        type=collect_count,
+        default=DEMO_COLLECT,
+        help=f"end the search once N items are collected (default {DEMO_COLLECT}, the demo's "
+        "bottles; 0: search the whole picnic area)",
     )
     p.set_defaults(func=cmd_demo)
 

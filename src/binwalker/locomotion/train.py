@@ -11,6 +11,8 @@ import json
 import re
 import signal
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -68,26 +70,26 @@ def load_checkpoint(runner: Any, path: Path) -> None:
     runner.current_learning_iteration = int(data["iter"])
 
 
-EXPORT_CHECKPOINT = (
-    "checkpoint.pt"  # the run checkpoint `binwalker export` copies beside the policy
-)
+# the run checkpoint `binwalker export` copies beside the policy
+EXPORT_CHECKPOINT = "checkpoint.pt"
 
 
-def is_exported_policy(path: Path) -> bool:
-    """True for a folder made by `binwalker export`, or its policy.pt."""
+def exported_policy_folder(path: Path) -> Path | None:
+    """The folder made by `binwalker export` that `path` is (or whose policy.pt it is)."""
     if path.is_file() and path.name != "policy.pt":
-        return False
+        return None
     folder = path if path.is_dir() else path.parent
-    return (folder / "policy.pt").is_file() and (folder / "export.json").is_file()
+    if (folder / "policy.pt").is_file() and (folder / "export.json").is_file():
+        return folder
+    return None
 
 
-def init_actor_from_export(runner: Any, path: Path) -> int:
+def init_actor_from_export(runner: Any, folder: Path) -> int:
     """Copy an exported actor (TorchScript: normaliser + MLP) into the runner's actor.
 
     Returns the iteration the exported policy was trained to (0 when its report lacks it).
     The action noise stays the new run's (`init_std` x `--init-std-scale`).
     """
-    folder = path if path.is_dir() else path.parent
     exported = torch.jit.load(str(folder / "policy.pt"), map_location="cpu")
     source = exported.state_dict()
     actor = runner.alg.actor
@@ -108,22 +110,20 @@ def init_actor_from_export(runner: Any, path: Path) -> int:
     return 0
 
 
-class frozen_actor:  # noqa: N801 - used as a context manager
+@contextmanager
+def frozen_actor(runner: Any) -> Iterator[None]:
     """Hold the actor (weights, noise, observation normaliser) while the critic alone learns."""
-
-    def __init__(self, runner: Any) -> None:
-        self.actor = runner.alg.actor
-        self.params = list(self.actor.parameters())
-
-    def __enter__(self) -> None:
-        for p in self.params:
-            p.requires_grad_(False)
-        self.actor.update_normalization = lambda *args, **kwargs: None  # instance attribute
-
-    def __exit__(self, *exc: object) -> None:
-        for p in self.params:
+    actor = runner.alg.actor
+    params = list(actor.parameters())
+    for p in params:
+        p.requires_grad_(False)
+    actor.update_normalization = lambda *args, **kwargs: None  # instance attribute
+    try:
+        yield
+    finally:
+        for p in params:
             p.requires_grad_(True)
-        del self.actor.update_normalization  # the class's method again
+        del actor.update_normalization  # the class's method again
 
 
 def _load_run_config(run_dir: Path) -> tuple[LocomotionEnvConfig, dict[str, Any]]:
@@ -243,12 +243,11 @@ def train(
     start_it = 0
     warmup = 0
     ckpt = latest_checkpoint(run_dir) if resume else init_from
-    if ckpt is not None and not resume and is_exported_policy(ckpt):
-        folder = ckpt if ckpt.is_dir() else ckpt.parent
-        if (folder / EXPORT_CHECKPOINT).is_file():  # exported with its whole run state
-            ckpt = folder / EXPORT_CHECKPOINT
-    if ckpt is not None and not resume and is_exported_policy(ckpt):
-        start_it = init_actor_from_export(runner, ckpt)
+    exported = None if resume or ckpt is None else exported_policy_folder(ckpt)
+    if exported is not None and (exported / EXPORT_CHECKPOINT).is_file():
+        ckpt, exported = exported / EXPORT_CHECKPOINT, None  # exported with its run state
+    if exported is not None:
+        start_it = init_actor_from_export(runner, exported)
         runner.current_learning_iteration = start_it
         warmup = critic_warmup
     elif ckpt is not None:

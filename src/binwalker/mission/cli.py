@@ -27,7 +27,7 @@ def _summary(report: dict[str, Any]) -> str:
     lines = [
         f"scenario {report['scenario']}: collected {report['collected']}/{report['total']}, "
         f"unloaded {report['unloaded']}, falls {report['falls']} "
-        f"(stood up {report.get('stand_ups', 0)} times), "
+        f"(stood up {report['stand_ups']} times), "
         f"sim {report['sim_time_s']} s, wall {report['wall_time_s']} s, "
         f"final state {report['final_state']}"
     ]
@@ -57,9 +57,6 @@ def cmd_run(args: argparse.Namespace) -> int:
             print("error: --time-limit must be > 0 s", file=sys.stderr)
             return 2
         scenario = Scenario(scenario.name, args.time_limit, scenario.scene)
-    if args.collect is not None and args.collect < 0:
-        print("error: --collect must be >= 0 (0: search the whole area)", file=sys.stderr)
-        return 2
     operator, key_cb = None, None
     if args.commands:
         try:
@@ -103,6 +100,19 @@ def cmd_run(args: argparse.Namespace) -> int:
     else:
         print(_summary(report))
     return 0
+
+
+def collect_count(text: str) -> int:
+    """argparse type of `--collect`: a whole number >= 0 (0: search the whole area)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(
+            f"expected a whole number >= 0 (0: search the whole area), got {text!r}"
+        )
+    return n
 
 
 def _mission_cfg(collect: int | None) -> Any:
@@ -163,7 +173,7 @@ def benchmark(
             total += rep["total"]
             cycles += [i["cycle_time_s"] for i in rep["items"] if i["cycle_time_s"] is not None]
             falls += rep["falls"]
-            stand_ups += rep.get("stand_ups", 0)
+            stand_ups += rep["stand_ups"]
             wall += rep["wall_time_s"]
             sim += rep["sim_time_s"]
             notes.update(rep["notes"])
@@ -183,7 +193,6 @@ def benchmark(
                         "final_state",
                         "abort_reason",
                     )
-                    if k in rep
                 }
             )
             # why the items that did not reach the station failed, and when unloading began
@@ -316,7 +325,7 @@ def register(groups: dict[str, Any]) -> None:
     p.add_argument("--time-limit", type=float, default=None, help="override time_limit_s [s]")
     p.add_argument(
         "--collect",
-        type=int,
+        type=collect_count,
         default=None,
         help="end the search once N items are collected (the operator's count; default: "
         "search the whole area)",

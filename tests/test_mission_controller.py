@@ -728,6 +728,41 @@ def test_a_slow_turn_in_place_is_progress_not_a_reason_to_unstick() -> None:
     assert mission.unstick_count == 0 and mission._view == view
 
 
+@pytest.mark.parametrize("turn_clearance", [0.75, 0.0])
+def test_a_turn_in_place_beside_a_table_first_steps_clear_of_it(turn_clearance: float) -> None:
+    """0.6 m from a table's end, facing it, with the next viewpoint to its left: the base
+    steps straight back until `turn_clearance` from the table (the gripper's sweep), then
+    turns and walks there; with no clearance asked for it turns where it stands."""
+    from binwalker.mission.controller import MissionConfig
+    from binwalker.mission.planner import distance_to
+
+    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+    cfg = MissionConfig(turn_clearance=turn_clearance)
+    mission = MissionController(
+        world, FakeManipulator(), time_limit_s=400.0, can_walk=True, cfg=cfg
+    )
+    table = world.footprints[1]
+    x0 = table.x - table.hx - 0.6
+    kin = KinematicWorld([], Pose2D(x0, table.y, 0.0))
+    _set_view(mission, x0, 0.3, math.pi / 2)
+    at_turn: list[tuple[float, float]] = []  # (distance to the table, x) as the turn starts
+    step = kin.step
+
+    def logged_step(vx: float, vy: float, wz: float, dt: float = 0.02) -> None:
+        step(vx, vy, wz, dt)
+        if not at_turn and abs(kin.yaw) > 0.2:
+            at_turn.append((distance_to([table], kin.x, kin.y), kin.x))
+
+    kin.step = logged_step
+    _run(mission, kin, None, 30.0, until=lambda: kin.y > -0.5)
+    assert kin.y > -0.5 and mission.unstick_count == 0
+    if turn_clearance > 0:
+        assert at_turn[0][0] >= turn_clearance - 0.02
+        assert at_turn[0][1] < x0 - 0.1  # it stepped back, away from the table
+    else:
+        assert at_turn[0][0] == pytest.approx(0.6, abs=0.02)
+
+
 def test_the_last_stretch_keeps_off_the_box_then_side_steps_onto_the_pose() -> None:
     """The policy drifts sideways while walking (about 0.02 m/s at 0.3 m/s): a base drifting
     toward the box walks the last stretch `station_side_step` to the left of the pose and

@@ -51,7 +51,9 @@ from binwalker.mission.planner import (
     VelocityLimits,
     approach_beside,
     astar,
+    away_from,
     build_grid,
+    distance_to,
     follow_path,
     in_frame,
     line_free,
@@ -154,6 +156,13 @@ class MissionConfig:
     unstick_backup_s: float = 1.5  # how long to walk backwards when unsticking
     unstick_speed: float = 0.25  # [m/s]
     skip_after_unsticks: int = 2  # a search viewpoint needing this many unsticks is skipped
+    # Turning in place mid-walk, the gripper at its rest pose (0.73 m ahead of the base
+    # centre, 0.7 m up) sweeps a circle into a table top that `inflation` keeps clear only of
+    # the legs: closer than this to an obstacle the base first steps straight away from it,
+    # if the room is within `turn_room_step` (picnic_01: turning with the gripper against a
+    # table's end, the base turned at 0.05 rad/s for 40 s).
+    turn_clearance: float = 0.75
+    turn_room_step: float = 0.3
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
     station_approach_m: float = 1.4  # final straight walk onto the unloading pose
@@ -277,6 +286,7 @@ class MissionController:
         prints = list(world.footprints)
         self.grid: OccupancyGrid = build_grid(prints, world.bounds, inflation=self.cfg.inflation)
         station_prints = [p for p in prints if not self._is_station(p)]
+        self._obstacle_prints = station_prints  # benches and tables: what turning must clear
         # the station box's footprint (None without a station), looked up once
         self._station_fp = next((p for p in prints if self._is_station(p)), None)
         grid = build_grid(station_prints, world.bounds, inflation=self.cfg.inflation)
@@ -1032,21 +1042,43 @@ class MissionController:
         fp = self._station_fp
         if fp is None:
             return None
-        sd = float(fp.signed_distance(pose.x, pose.y))
+        sd = distance_to([fp], pose.x, pose.y)
         # hysteresis: starts 5 cm inside the limit (a turn nudges the base back and forth)
         self._leaving = sd < self.cfg.station_leave_m - (0.0 if self._leaving else 0.05)
         if not self._leaving:
             return None
-        e = 1e-3  # direction of steepest ascent of the distance: away from the nearest wall
-        gx = float(fp.signed_distance(pose.x + e, pose.y) - fp.signed_distance(pose.x - e, pose.y))
-        gy = float(fp.signed_distance(pose.x, pose.y + e) - fp.signed_distance(pose.x, pose.y - e))
-        n = math.hypot(gx, gy)
-        if n < 1e-9:
+        return self._step_away([fp], pose)
+
+    def _step_away(self, prints: list[Footprint], pose: Pose2D) -> Twist | None:
+        """A step straight away from the nearest of `prints`, no turn (None where there is no
+        single nearest wall)."""
+        u = away_from(prints, pose.x, pose.y)
+        if u is None:
             return None
-        bx, by = in_frame(Pose2D(0.0, 0.0, pose.yaw), gx / n, gy / n)
+        bx, by = in_frame(Pose2D(0.0, 0.0, pose.yaw), *u)
         lim = self.cfg.limits
         speed = min(lim.vx, lim.vy, 0.2)
         return Twist(speed * bx, speed * by, 0.0)
+
+    _making_room = False  # stepping away from an obstacle before turning in place
+
+    def _room_to_turn(self, pose: Pose2D) -> Twist | None:
+        """About to turn in place mid-walk closer than `turn_clearance` to an obstacle (the
+        gripper at rest sweeps a circle round the base): a step straight away from it first.
+        None when clear, or where the room is not within `turn_room_step` (between two
+        obstacles: turn there as before)."""
+        prints, cfg = self._obstacle_prints, self.cfg
+        need = cfg.turn_clearance + (0.03 if self._making_room else 0.0)  # hysteresis
+        d = distance_to(prints, pose.x, pose.y)
+        u = away_from(prints, pose.x, pose.y) if d < need else None
+        self._making_room = False
+        if u is None or need - d > cfg.turn_room_step:
+            return None
+        to = (pose.x + (need - d + 0.05) * u[0], pose.y + (need - d + 0.05) * u[1])
+        if distance_to(prints, *to) < need or not self.grid.is_free(*to):
+            return None
+        self._making_room = True
+        return self._step_away(prints, pose)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk to the next best view (`ViewPlanner`: most unseen ground per second of walking
@@ -1190,6 +1222,13 @@ class MissionController:
             yaw_tol=yaw_tol,
             turn_drift=drift,
         )
+        turning_in_place = twist.vx == 0.0 and twist.vy == 0.0 and twist.wz != 0.0
+        if turning_in_place and remaining_length(self._path, (pose.x, pose.y)) >= 0.4:
+            room = self._room_to_turn(pose)  # mid-path, not the final turn onto the goal
+            if room is not None:
+                return room
+        else:
+            self._making_room = False
         return twist
 
     def _plan(

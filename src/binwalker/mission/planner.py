@@ -47,6 +47,24 @@ class Footprint:
         return outside + inside
 
 
+def distance_to(prints: Sequence[Footprint], x: float, y: float) -> float:
+    """Distance [m] from (x, y) to the nearest of `prints` (negative inside; inf for none)."""
+    return min((float(fp.signed_distance(x, y)) for fp in prints), default=math.inf)
+
+
+def away_from(prints: Sequence[Footprint], x: float, y: float) -> tuple[float, float] | None:
+    """World-frame unit direction in which the distance to the nearest of `prints` grows
+    fastest at (x, y): straight away from the nearest wall. None where the distance is flat
+    (no footprints, or midway between two)."""
+    e = 1e-3
+    gx = distance_to(prints, x + e, y) - distance_to(prints, x - e, y)
+    gy = distance_to(prints, x, y + e) - distance_to(prints, x, y - e)
+    n = math.hypot(gx, gy)
+    if not n > 1e-6:  # a real gradient has |g| = 2e
+        return None
+    return gx / n, gy / n
+
+
 def footprints(obstacles: Iterable[Obstacle], station: Pose2D | None) -> list[Footprint]:
     """Footprints of the scenario's obstacles and station (the robot's prior map)."""
     out = [Footprint(o.x, o.y, o.yaw, *FOOTPRINT_HALF[o.type]) for o in obstacles]

@@ -64,6 +64,21 @@ def test_scorer_counts_a_fall() -> None:
     scorer.observe(0.1, data)
     scorer.observe(0.2, data)
     assert scorer.falls == 1
+    # a stand-up that lifts the base across the thresholds and back is the same fall ...
+    upright = data.qpos.copy()
+    upright[scene.index.base_qpos[3:]] = (1.0, 0.0, 0.0, 0.0)
+    lying = data.qpos.copy()
+    for t, q in ((0.5, upright), (0.6, lying), (1.5, upright), (2.0, lying)):
+        data.qpos[:] = q
+        mujoco.mj_forward(scene.model, data)
+        scorer.observe(t, data)
+    assert scorer.falls == 1
+    # ... a fall after standing for 2 s is a new one
+    for t, q in ((2.1, upright), (4.0, upright), (4.2, lying)):
+        data.qpos[:] = q
+        mujoco.mj_forward(scene.model, data)
+        scorer.observe(t, data)
+    assert scorer.falls == 2
 
 
 def test_cli_run_rejects_a_bad_scenario(tmp_path, capsys) -> None:

@@ -39,6 +39,9 @@ class ItemTruth:
     p_now: np.ndarray | None = None
 
 
+REARM_S = 2.0  # [s] upright this long before a new fall counts
+
+
 class Scorer:
     """Observer for the runtime loop: call `observe(t, data)` at ~10 Hz."""
 
@@ -57,6 +60,7 @@ class Scorer:
         self.idx = scene.index
         self.falls = 0
         self._fallen = False
+        self._t_down = -math.inf  # last time the base counted as fallen
         self.ground = scene.ground_height
 
     def observe(self, t: float, data: mujoco.MjData) -> None:
@@ -78,8 +82,13 @@ class Scorer:
         quat = data.qpos[self.idx.base_qpos[3:]]
         z_axis_z = 1.0 - 2.0 * (quat[1] ** 2 + quat[2] ** 2)
         fallen = z_axis_z < math.cos(0.9) or base[2] - self.ground(base[0], base[1]) < 0.17
-        if fallen and not self._fallen:
+        # One fall per time down: the base must have stood for `REARM_S` before falling again
+        # counts. A stand-up sequence lifts the base across the fall thresholds and back
+        # several times (hard_09: 10 counted for 4 falls).
+        if fallen and not self._fallen and t - self._t_down >= REARM_S:
             self.falls += 1
+        if fallen:
+            self._t_down = t
         self._fallen = fallen
 
 

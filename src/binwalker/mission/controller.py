@@ -1047,14 +1047,11 @@ class MissionController:
         self._leaving = sd < self.cfg.station_leave_m - (0.0 if self._leaving else 0.05)
         if not self._leaving:
             return None
-        return self._step_away([fp], pose)
+        u = away_from([fp], pose.x, pose.y)  # None where there is no single nearest wall
+        return None if u is None else self._step_along(pose, u)
 
-    def _step_away(self, prints: list[Footprint], pose: Pose2D) -> Twist | None:
-        """A step straight away from the nearest of `prints`, no turn (None where there is no
-        single nearest wall)."""
-        u = away_from(prints, pose.x, pose.y)
-        if u is None:
-            return None
+    def _step_along(self, pose: Pose2D, u: tuple[float, float]) -> Twist:
+        """A step along the world-frame unit direction `u`, no turn."""
         bx, by = in_frame(Pose2D(0.0, 0.0, pose.yaw), *u)
         lim = self.cfg.limits
         speed = min(lim.vx, lim.vy, 0.2)
@@ -1078,7 +1075,7 @@ class MissionController:
         if distance_to(prints, *to) < need or not self.grid.is_free(*to):
             return None
         self._making_room = True
-        return self._step_away(prints, pose)
+        return self._step_along(pose, u)
 
     def _walk_search(self, pr: Proprio, pose: Pose2D) -> Twist:
         """Walk to the next best view (`ViewPlanner`: most unseen ground per second of walking

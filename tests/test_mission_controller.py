@@ -468,23 +468,47 @@ def test_operator_drives_and_the_state_machine_grasps_on_its_own() -> None:
 def test_every_shipped_map_is_searched_and_cleared_by_the_logic() -> None:
     """On every shipped picnic/hard map, with the kinematic base double, the search finds every
     item, the approach reaches each and the robot unloads at the station within the time limit
-    (a check of the search, planner and unloading logic on the shipped layouts)."""
+    (a check of the search, planner and unloading logic on the shipped layouts; on rough
+    ground with the walks kept clear of step edges)."""
     from binwalker.mission import scenario as scn
     from binwalker.mission.controller import MissionConfig
     from binwalker.mission.planner import VelocityLimits
+    from binwalker.world.terrain import make_rough
 
     cfg = MissionConfig(limits=VelocityLimits(0.45, 0.22, 0.45))
     for sc in [*scn.suite("picnic"), *scn.suite("hard"), scn.builtin("demo_picnic")]:
-        world = map_from_scene(sc.scene.obstacles, sc.scene.station, sc.scene.robot)
+        rough = sc.scene.terrain == "rough"
+        elevation = make_rough(sc.scene.seed, sc.scene.rough) if rough else None
+        world = map_from_scene(
+            sc.scene.obstacles, sc.scene.station, sc.scene.robot, elevation=elevation
+        )
         manip = FakeManipulator()
         mission = MissionController(
             world, manip, time_limit_s=sc.time_limit_s, can_walk=True, cfg=cfg
         )
+        assert (mission.step_cells > 0) == rough, sc.name
         kin = KinematicWorld([(it.x, it.y) for it in sc.scene.litter], sc.scene.robot)
         _run(mission, kin, manip, sc.time_limit_s)
         assert mission.state == S.DONE, (sc.name, mission.abort_reason)
         statuses = [tr.status for tr in mission.tracks]
         assert statuses.count(TrackStatus.UNLOADED) == len(sc.scene.litter), sc.name
+
+
+def test_walks_keep_clear_of_step_edges_unless_disabled() -> None:
+    from binwalker.mission.controller import MissionConfig
+    from binwalker.world.terrain import Heightfield
+
+    c = np.linspace(-10.0, 10.0, 401)
+    X, Y = np.meshgrid(c, c)
+    patch = np.where((np.abs(X - 1.5) < 0.6) & (np.abs(Y + 0.5) < 0.6), 0.04, 0.0)
+    world = map_from_scene(OBSTACLES, STATION, Pose2D(), elevation=Heightfield(patch, 20.0, 0.05))
+    kept = MissionController(world, None, time_limit_s=60.0, can_walk=True)
+    assert kept.step_cells > 0 and not kept.grid.is_free(1.5, 0.05)  # 0.05 m from its edge
+    assert not kept.station_grid.is_free(1.5, 0.05) and kept.servo_grid.is_free(1.5, 0.05)
+    off = MissionController(
+        world, None, time_limit_s=60.0, can_walk=True, cfg=MissionConfig(step_margin=0.0)
+    )
+    assert off.step_cells == 0 and off.grid.is_free(1.5, 0.05)
 
 
 def test_a_stuck_base_gives_search_views_up_instead_of_freezing() -> None:

@@ -24,10 +24,13 @@ from binwalker.mission.planner import (
     footprints,
     in_frame,
     line_free,
+    mark_steps,
     remaining_length,
     side_pose,
+    step_edges,
 )
 from binwalker.world.scene import Obstacle, Pose2D
+from binwalker.world.terrain import Heightfield
 
 
 def test_footprint_signed_distance() -> None:
@@ -63,6 +66,42 @@ def test_astar_returns_none_when_the_goal_is_walled_in() -> None:
     ]
     grid = build_grid(footprints(walls, None), (-1.0, 6.0, -3.0, 3.0), inflation=0.45)
     assert astar(grid, (0.0, 0.0), (3.0, 0.0)) is None
+
+
+def _ground(size: float = 10.0, res: float = 0.05) -> tuple[np.ndarray, np.ndarray, float, float]:
+    c = np.linspace(-size / 2, size / 2, int(round(size / res)) + 1)
+    X, Y = np.meshgrid(c, c)
+    return X, Y, size, res
+
+
+def test_step_edges_are_jumps_not_ramps() -> None:
+    X, Y, size, res = _ground()
+    ramp = 0.3 * np.clip(X, 0.0, 1.0)  # 0.3 grade: 0.015 m per sample
+    step = np.where(Y > 2.0, 0.03, 0.0)  # a 3 cm step along y = 2
+    edges = step_edges(Heightfield(ramp + step, size, res), jump=0.02)
+    rows = np.nonzero(edges.any(axis=1))[0]
+    assert edges.any() and np.allclose(Y[rows, 0], [2.0, 2.05], atol=1e-9)
+    assert not step_edges(Heightfield(ramp, size, res), jump=0.02).any()
+
+
+def test_paths_keep_clear_of_step_edges_and_cross_only_where_they_must() -> None:
+    X, Y, size, res = _ground()
+    # a raised 1.6 m square patch across the straight line from (0, 0) to (4, 0)
+    patch = np.where((np.abs(X - 2.0) < 0.8) & (np.abs(Y) < 0.8), 0.05, 0.0)
+    elevation = Heightfield(patch, size, res)
+    bounds = (-1.0, 5.0, -3.0, 3.0)
+    grid = build_grid([], bounds, inflation=0.45)
+    assert astar(grid, (0.0, 0.0), (4.0, 0.0)) == [(0.0, 0.0), (4.0, 0.0)]  # flat map: straight
+    assert mark_steps(grid, elevation, jump=0.02, margin=0.4) > 0
+    path = astar(grid, (0.0, 0.0), (4.0, 0.0))
+    assert path is not None and path[-1] == (4.0, 0.0)
+    dense = np.concatenate([np.linspace(a, b, 100) for a, b in itertools.pairwise(path)])
+    edge = Footprint(2.0, 0.0, 0.0, 0.8, 0.8).signed_distance(dense[:, 0], dense[:, 1])
+    assert np.abs(edge).min() >= 0.4 - 2 * res  # round the patch, clear of its edges
+    # onto the patch's top, which only a crossing reaches: through the edge after all
+    onto = astar(grid, (0.0, 0.0), (2.0, 0.0))
+    assert onto is not None and onto[-1] == (2.0, 0.0)
+    assert grid.relaxed().occupied.sum() < grid.occupied.sum()
 
 
 def _simulate(path, goal_yaw, pose: Pose2D, steps: int = 3000, dt: float = 0.02):

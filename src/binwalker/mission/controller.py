@@ -57,6 +57,7 @@ from binwalker.mission.planner import (
     follow_path,
     in_frame,
     line_free,
+    mark_steps,
     remaining_length,
     side_pose,
     wrap,
@@ -67,6 +68,7 @@ from binwalker.mission.tracks import Track, TrackStatus, update_tracks
 from binwalker.robot import constants as C
 from binwalker.runtime.loop import Actuation
 from binwalker.world.scene import Pose2D
+from binwalker.world.terrain import Heightfield
 
 S = State
 WALK_STATES = frozenset({S.SEARCH, S.APPROACH, S.REPOSITION, S.WALK_TO_STATION})
@@ -163,6 +165,13 @@ class MissionConfig:
     # table's end, the base turned at 0.05 rad/s for 40 s).
     turn_clearance: float = 0.75
     turn_room_step: float = 0.3
+    # On rough ground the walks keep `step_margin` [m] from step edges (height jumps over
+    # `step_jump` [m] between 5 cm elevation samples) and cross one only where no path avoids
+    # it: the shipped policy fell at 9 of 10 straight crossings of a 5 cm step and 2 of 10 of a
+    # 2 cm one (`binwalker eval locomotion --terrain steps`); hard_09 fell at a 4.5 cm step.
+    # 0 disables.
+    step_jump: float = 0.02
+    step_margin: float = 0.4
     reserve_s: float = 60.0  # keep this much time for walking to the station and unloading
     station_speed: float = 0.25  # [m/s] used to estimate the walk time to the station
     station_approach_m: float = 1.4  # final straight walk onto the unloading pose
@@ -205,6 +214,9 @@ class MapInfo:
     station: Pose2D | None
     bounds: tuple[float, float, float, float]  # xmin, xmax, ymin, ymax [m]
     start: Pose2D = field(default_factory=Pose2D)  # where the robot starts
+    # the site's elevation map (rough ground), as a robot that surveyed the site has it; the
+    # planner keeps clear of its step edges (`MissionConfig.step_margin`); None: flat
+    elevation: Heightfield | None = None
 
 
 @dataclass(frozen=True)
@@ -301,6 +313,13 @@ class MissionController:
         self.station_grid = grid  # where the robot may stand: beside the box
         self.servo_grid = build_grid(prints, world.bounds, inflation=self.cfg.servo_clearance)
         self.approach_grid = approach  # how it walks there: clear of the box
+        self.step_cells = 0  # walking-grid cells kept clear of step edges
+        if world.elevation is not None:
+            # not the servo's grid: its short walks onto an item must reach items near edges
+            jump, margin = self.cfg.step_jump, self.cfg.step_margin
+            self.step_cells = mark_steps(self.grid, world.elevation, jump, margin)
+            mark_steps(self.station_grid, world.elevation, jump, margin)
+            mark_steps(self.approach_grid, world.elevation, jump, margin)
         self._station_pose: Pose2D | None = None
         start = (world.start.x, world.start.y)
         self.coverage = Coverage(
@@ -1278,13 +1297,17 @@ class MissionController:
 
 
 def map_from_scene(
-    obstacles, station: Pose2D | None, robot: Pose2D, margin: float = 1.5
+    obstacles,
+    station: Pose2D | None,
+    robot: Pose2D,
+    margin: float = 1.5,
+    elevation: Heightfield | None = None,
 ) -> MapInfo:
-    """The prior map of a scenario: obstacles and station only (never litter)."""
+    """The prior map of a scenario: obstacles, station and ground elevation (never litter)."""
     from binwalker.mission.planner import footprints
 
     prints = footprints(obstacles, station)
     xs = [robot.x] + [p.x for p in prints]
     ys = [robot.y] + [p.y for p in prints]
     bounds = (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin)
-    return MapInfo(tuple(prints), station, bounds, robot)
+    return MapInfo(tuple(prints), station, bounds, robot, elevation)

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from binwalker.world.scene import STATION_SIZE, Obstacle, Pose2D
+from binwalker.world.terrain import Heightfield
 
 # Half extents (x, y) [m] of the footprints in each object's own frame (see world/scene.py:
 # a picnic table is 1.8 m long with its benches at y = +-0.65 m, 0.26 m deep; a bench 1.5 x 0.36).
@@ -82,6 +83,17 @@ class OccupancyGrid:
     y0: float
     resolution: float
     clearance: np.ndarray  # (ny, nx) distance [m] to the nearest footprint
+    # (ny, nx) cells occupied only to keep clear of something the robot can cross when there
+    # is no other way (step edges, `mark_steps`); None: no such cells
+    soft: np.ndarray | None = None
+
+    def relaxed(self) -> OccupancyGrid:
+        """The grid with its `soft` cells free again."""
+        if self.soft is None:
+            return self
+        return OccupancyGrid(
+            self.occupied & ~self.soft, self.x0, self.y0, self.resolution, self.clearance
+        )
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         i = int(round((y - self.y0) / self.resolution))
@@ -129,6 +141,44 @@ def build_grid(
     return OccupancyGrid(occ, xmin, ymin, resolution, dist)
 
 
+def step_edges(elevation: Heightfield, jump: float) -> np.ndarray:
+    """Samples of `elevation` whose height differs from a 4-neighbour's by more than `jump` [m]:
+    the edges of steps (a 0.3 grade ramp rises 0.015 m per 0.05 m sample)."""
+    h = elevation.heights
+    edges = np.zeros(h.shape, bool)
+    dx = np.abs(np.diff(h, axis=1)) > jump
+    dy = np.abs(np.diff(h, axis=0)) > jump
+    edges[:, 1:] |= dx
+    edges[:, :-1] |= dx
+    edges[1:, :] |= dy
+    edges[:-1, :] |= dy
+    return edges
+
+
+def mark_steps(grid: OccupancyGrid, elevation: Heightfield, jump: float, margin: float) -> int:
+    """Occupy (as `soft` cells) the free cells of `grid` closer than `margin` [m] to a step
+    edge of `elevation` (`step_edges`); returns how many. A* walks round them and crosses them
+    only where there is no other way."""
+    from scipy.ndimage import distance_transform_edt
+
+    edges = step_edges(elevation, jump)
+    if margin <= 0 or not edges.any():
+        return 0
+    dist = distance_transform_edt(~edges) * elevation.resolution
+    ny, nx = grid.occupied.shape
+    n = elevation.heights.shape[0]
+    ys = grid.y0 + grid.resolution * np.arange(ny)
+    xs = grid.x0 + grid.resolution * np.arange(nx)
+    i = np.rint((ys + elevation.size / 2) / elevation.resolution).astype(int)
+    j = np.rint((xs + elevation.size / 2) / elevation.resolution).astype(int)
+    near = dist[np.ix_(np.clip(i, 0, n - 1), np.clip(j, 0, n - 1))] < margin
+    near &= ((i >= 0) & (i < n))[:, None] & ((j >= 0) & (j < n))[None, :]  # outside: flat
+    soft = near & ~grid.occupied
+    grid.occupied |= soft
+    grid.soft = soft if grid.soft is None else grid.soft | soft
+    return int(soft.sum())
+
+
 def _nearest_free(grid: OccupancyGrid, i: int, j: int, max_r: int = 30) -> tuple[int, int] | None:
     if grid.inside(i, j) and not grid.occupied[i, j]:
         return i, j
@@ -151,7 +201,17 @@ def astar(
 ) -> list[tuple[float, float]] | None:
     """Shortest 8-connected path from `start` to `goal` [m] through free cells, as world points
     from start to goal; None if the goal is unreachable. A start or goal inside an inflated
-    obstacle is moved to the nearest free cell (the robot may begin close to a bench)."""
+    obstacle is moved to the nearest free cell (the robot may begin close to a bench). Where
+    no path avoids the grid's `soft` cells, the search is repeated through them."""
+    path = _astar(grid, start, goal)
+    if path is None and grid.soft is not None and grid.soft.any():
+        return _astar(grid.relaxed(), start, goal)
+    return path
+
+
+def _astar(
+    grid: OccupancyGrid, start: tuple[float, float], goal: tuple[float, float]
+) -> list[tuple[float, float]] | None:
     s = _nearest_free(grid, *grid.cell(*start))
     g = _nearest_free(grid, *grid.cell(*goal))
     if s is None or g is None:

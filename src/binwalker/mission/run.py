@@ -65,7 +65,12 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
             scene, opts.perception_size, opts.segmenter, scenario.seed, opts.policy_dir
         )
     subs.legs.reset(data)
-    world = map_from_scene(scenario.scene.obstacles, scenario.scene.station, scenario.scene.robot)
+    world = map_from_scene(
+        scenario.scene.obstacles,
+        scenario.scene.station,
+        scenario.scene.robot,
+        elevation=scene.heightfield,
+    )
     if subs.perceiver is None:
         perc_note = subs.perception_reason
     else:

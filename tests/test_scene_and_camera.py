@@ -56,6 +56,16 @@ def test_rough_scene_is_rough_and_seeded() -> None:
     assert np.ptp(heights) < 0.005
 
 
+def test_step_rings_climb_and_descend_every_metre() -> None:
+    from binwalker.world.terrain import RoughTerrainConfig, make_rough
+
+    hf = make_rough(0, RoughTerrainConfig(size=10.0, step_height=0.03, step_rings=True))
+    r = np.array([0.5, 1.5, 2.5, 3.5])
+    for angle in (0.0, 1.0, 2.5):
+        h = hf.height_at(r * np.cos(angle), r * np.sin(angle))
+        np.testing.assert_allclose(h, [0.0, 0.03, 0.0, 0.03], atol=1e-9)
+
+
 @pytest.mark.parametrize("kind", LITTER_TYPES)
 def test_litter_rests_where_placed_with_true_size_and_mass(kind: str) -> None:
     yaw = 0.7

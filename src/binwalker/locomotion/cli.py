@@ -158,10 +158,15 @@ def _eval(args: argparse.Namespace) -> int:
         push=args.push,
         pyramidal=args.pyramidal,
         fixed_vx=args.fixed_vx,
+        fixed_wz=args.fixed_wz,
+        step_height=args.step_height,
+        spawn_spread=args.spawn_spread,
         seed=args.seed,
     )
-    if cfg.terrain == "rough" and cfg.fixed_vx is None:
-        cfg.fixed_vx = 0.4
+    if cfg.terrain in ("rough", "steps") and cfg.fixed_vx is None:
+        cfg.fixed_vx = 0.4 if cfg.terrain == "rough" else 0.35
+    if not 0.0 <= cfg.step_height <= 0.2:
+        raise SystemExit(f"--step-height {cfg.step_height} m: expected 0 to 0.2 m")
     result = evaluate(cfg, Path(args.policy) if args.policy else DEFAULT_POLICY_DIR)
     if args.json:
         print(json.dumps(result, indent=2))
@@ -205,7 +210,12 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.set_defaults(func=_export)
 
     p = groups["eval"].add_parser("locomotion", help="evaluate the policy (500 Hz sim-to-sim)")
-    p.add_argument("--terrain", choices=("flat", "rough"), default="flat")
+    p.add_argument(
+        "--terrain",
+        choices=("flat", "rough", "steps"),
+        default="flat",
+        help="steps: concentric rings of steps (--step-height) round the start",
+    )
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--episode-s", type=float, default=20.0)
     p.add_argument("--push", type=float, default=0.0, help="push magnitude [m/s]")
@@ -213,7 +223,20 @@ def _register_more(groups: dict[str, Any]) -> None:
         "--fixed-vx",
         type=float,
         default=None,
-        help="walk at this speed with random heading (default 0.4 on rough)",
+        help="walk at this speed with random heading (default 0.4 on rough, 0.35 on steps)",
+    )
+    p.add_argument(
+        "--fixed-wz",
+        type=float,
+        default=0.0,
+        help="with a fixed speed: turn at this rate [rad/s], random sign (arcs)",
+    )
+    p.add_argument("--step-height", type=float, default=0.05, help="steps terrain [m]")
+    p.add_argument(
+        "--spawn-spread",
+        type=float,
+        default=0.0,
+        help="start episodes anywhere within this many metres of the origin (rough ground)",
     )
     p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
     p.add_argument(

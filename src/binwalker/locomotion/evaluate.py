@@ -38,11 +38,25 @@ class EvalConfig:
     push: float = 0.0  # [m/s] magnitude of horizontal velocity kicks, every 10 s from t = 5 s
     settle_s: float = 1.0
     fixed_vx: float | None = None  # rough-ground protocol: walk at this speed, random heading
+    fixed_wz: float = 0.0  # with fixed_vx: turning at this rate [rad/s] (random sign): arcs
+    # terrain "steps": concentric rings of steps this tall [m] (`RoughTerrainConfig.step_rings`)
+    step_height: float = 0.05
+    # start each episode at a random point of a square this far [m] either side of the origin
+    # (rough ground: the origin is a flat spawn disc, and slow walks or arcs from it stay on it)
+    spawn_spread: float = 0.0
     pyramidal: bool = False  # diagnostic: the training contact model (pyramidal cones, impratio 1)
     seed: int = 0
 
 
+TERRAINS = ("flat", "rough", "steps")
+
+
 def _loaded_scene(cfg: EvalConfig) -> Scene:
+    if cfg.terrain not in TERRAINS:
+        raise ValueError(f"terrain {cfg.terrain!r} unknown; expected one of {TERRAINS}")
+    if cfg.terrain == "steps":
+        rings = RoughTerrainConfig(size=30.0, step_height=cfg.step_height, step_rings=True)
+        return build_scene(SceneConfig(seed=cfg.seed, terrain="rough", station=None, rough=rings))
     rough = RoughTerrainConfig(size=30.0)  # the scenarios' rough ground, on a larger square
     return build_scene(SceneConfig(seed=cfg.seed, terrain=cfg.terrain, station=None, rough=rough))
 
@@ -64,6 +78,17 @@ def _add_cabinet_load(scene: Scene) -> Scene:
     return Scene(
         scene.cfg, spec, model, scene.litter_names, scene.heightfield, RobotIndex.from_model(model)
     )
+
+
+def _spawn_point(scene: Scene, spread: float, rng: np.random.Generator) -> tuple[float, float]:
+    """A point within `spread` [m] of the origin where the ground under the feet is level to
+    within 2 cm (the robot starts standing, not with a foot inside a step)."""
+    ox, oy = np.meshgrid(np.linspace(-0.4, 0.4, 9), np.linspace(-0.3, 0.3, 7))
+    for _ in range(100):
+        x, y = rng.uniform(-spread, spread, 2)
+        if scene.heightfield is None or np.ptp(scene.heightfield.height_at(x + ox, y + oy)) < 0.02:
+            break
+    return float(x), float(y)
 
 
 def _random_arm(
@@ -94,7 +119,8 @@ def _random_arm(
 def _sample_command(rng: np.random.Generator, cfg: EvalConfig, train_cfg: Any) -> BaseCommand:
     c = train_cfg.commands
     if cfg.fixed_vx is not None:
-        return BaseCommand(cfg.fixed_vx, 0.0, 0.0, 0.0, 0.0)
+        wz = cfg.fixed_wz if rng.random() < 0.5 else -cfg.fixed_wz
+        return BaseCommand(cfg.fixed_vx, 0.0, wz, 0.0, 0.0)
     vx, vy, wz = rng.uniform(*c.vx), rng.uniform(*c.vy), rng.uniform(*c.wz)
     if rng.random() < c.standing_fraction:
         vx = vy = wz = 0.0
@@ -119,6 +145,10 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     nominal = policy.cfg.nominal_height
     for _ep in range(cfg.episodes):
         scene.reset(data)
+        if cfg.spawn_spread > 0:  # the robot and its cabinet load, moved together
+            x0, y0 = _spawn_point(scene, cfg.spawn_spread, rng)
+            for adr in model.jnt_qposadr[model.jnt_type == mujoco.mjtJoint.mjJNT_FREE]:
+                data.qpos[adr : adr + 3] += (x0, y0, scene.ground_height(x0, y0))
         yaw0 = rng.uniform(-np.pi, np.pi)
         data.qpos[idx.base_qpos[3:]] = (np.cos(yaw0 / 2), 0, 0, np.sin(yaw0 / 2))
         q_arm = _random_arm(model, data, idx, rng)
@@ -201,6 +231,9 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "policy_hz": round(1.0 / policy.control_dt),
         "settle_s": cfg.settle_s,
         "fixed_vx": cfg.fixed_vx,
+        "fixed_wz": cfg.fixed_wz if cfg.fixed_vx is not None else None,
+        "spawn_spread_m": cfg.spawn_spread,
+        "step_height_m": cfg.step_height if cfg.terrain == "steps" else None,
         "contact_model": "pyramidal, impratio 1" if cfg.pyramidal else "elliptic, impratio 10",
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),

@@ -27,6 +27,10 @@ class RoughTerrainConfig:
     # locomotion policy's rough-terrain bar. Each patch gets 50-100 % of this.
     step_height: float = 0.05  # height of the small steps
     clear_radius: float = 1.0  # flat disc around the origin for spawning [m]
+    # diagnostic ground instead of the above: concentric 1 m wide rings round the origin,
+    # alternately `step_height` up and flat (a walk from the centre in any direction climbs a
+    # step at r = 1, 3, 5 m and steps down at r = 2, 4, 6 m)
+    step_rings: bool = False
 
 
 @dataclass
@@ -76,6 +80,9 @@ def make_rough(seed: int, cfg: RoughTerrainConfig | None = None) -> Heightfield:
     n = int(round(cfg.size / cfg.resolution)) + 1
     coords = np.linspace(-cfg.size / 2, cfg.size / 2, n)
     X, Y = np.meshgrid(coords, coords)
+    if cfg.step_rings:
+        rings = np.floor(np.hypot(X, Y)) % 2 == 1
+        return Heightfield(np.where(rings, cfg.step_height, 0.0), cfg.size, cfg.resolution)
     h = 0.5 * cfg.bump_height * _smooth_noise(rng, n, cfg.bump_scale / cfg.resolution)
     # Ramps: pyramids (up then down) of the configured grade, and steps: flat-topped boxes.
     for _ in range(int(cfg.size**2 / 25)):

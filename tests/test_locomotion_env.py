@@ -130,6 +130,27 @@ def test_env_overrides_replace_settings_and_reject_typos_and_wrong_shapes() -> N
         apply_env_overrides(make_flat_cfg(), {"terrain.enabled": 1})
 
 
+def test_the_curriculum_tiles_can_be_chosen_by_type() -> None:
+    from binwalker.locomotion.terrain_grid import TerrainGrid
+
+    cfg = apply_env_overrides(
+        make_rough_cfg(), {"terrain.tile_types": ["steps", "steps", "steps", "steps"]}
+    )
+    hf = TerrainGrid(cfg.terrain).heightfield
+    n = int(round(cfg.terrain.tile_size / 0.05))
+    hardest = hf.heights[(cfg.terrain.rows - 1) * n : cfg.terrain.rows * n]
+    jumps = np.abs(np.diff(hardest, axis=1))
+    assert np.isclose(jumps.max(), cfg.terrain.max_step)  # every column: rings of steps
+    assert np.count_nonzero(jumps > 0.01) > cfg.terrain.cols * 100
+    default = TerrainGrid(make_rough_cfg().terrain).heightfield.heights
+    bumps_tile = default[(cfg.terrain.rows - 1) * n : cfg.terrain.rows * n, :n]  # column 0
+    assert np.abs(np.diff(bumps_tile, axis=1)).max() < 0.03  # the default's first: bumps
+    assert np.abs(np.diff(hardest[:, :n], axis=1)).max() > 0.05  # chosen: steps
+    cfg.terrain.tile_types = ("steps", "stairs")
+    with pytest.raises(ValueError, match="stairs"):
+        TerrainGrid(cfg.terrain)
+
+
 def test_curriculum_rows_are_saved_with_checkpoints_and_restored_on_resume(tmp_path) -> None:
     from binwalker.locomotion.train import CURRICULUM_FILE, _keep_curriculum
 

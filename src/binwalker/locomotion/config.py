@@ -92,6 +92,9 @@ class TerrainCurriculum:
     max_slope: float = 0.35
     max_step: float = 0.08  # [m]
     promote_distance: float = 0.5  # fraction of the commanded distance walked to level up
+    # the columns' tile types, cycled (`terrain_grid.TILE_TYPES`); e.g. a step-focused stage:
+    # --env "terrain.tile_types=[steps,steps,mixed,bumps]"
+    tile_types: tuple[str, ...] = ("bumps", "slope", "steps", "mixed")
 
 
 @dataclass

@@ -43,6 +43,10 @@ def _tile(
 class TerrainGrid:
     def __init__(self, cfg: TerrainCurriculum, seed: int = 0) -> None:
         self.cfg = cfg
+        kinds = tuple(cfg.tile_types)
+        unknown = [k for k in kinds if k not in TILE_TYPES]
+        if not kinds or unknown:
+            raise ValueError(f"terrain.tile_types {list(kinds)}: expected names from {TILE_TYPES}")
         rng = np.random.default_rng(seed + 1000)
         n_tile = int(round(cfg.tile_size / RESOLUTION))
         size = cfg.tile_size * max(cfg.rows, cfg.cols)
@@ -51,7 +55,7 @@ class TerrainGrid:
         for r in range(cfg.rows):
             difficulty = r / max(cfg.rows - 1, 1)
             for col in range(cfg.cols):
-                kind = TILE_TYPES[col % len(TILE_TYPES)]
+                kind = kinds[col % len(kinds)]
                 tile = _tile(kind, difficulty, cfg, n_tile, rng)
                 i0, j0 = r * n_tile, col * n_tile
                 heights[i0 : i0 + n_tile, j0 : j0 + n_tile] = tile

@@ -102,6 +102,9 @@ def test_paths_keep_clear_of_step_edges_and_cross_only_where_they_must() -> None
     onto = astar(grid, (0.0, 0.0), (2.0, 0.0))
     assert onto is not None and onto[-1] == (2.0, 0.0)
     assert grid.relaxed().occupied.sum() < grid.occupied.sum()
+    # a goal just beside an edge (an item there): the path ends on it, not 0.4 m short
+    beside = astar(grid, (0.0, 0.0), (1.1, 0.0))
+    assert beside is not None and beside[-1] == (1.1, 0.0)
 
 
 def _simulate(path, goal_yaw, pose: Pose2D, steps: int = 3000, dt: float = 0.02):

@@ -807,14 +807,22 @@ class MissionController:
         there the item is well inside the image, and the servo walks the rest on fresh
         detections."""
         assert self.target is not None
-        goal = approach_pose(
-            (float(self.target.p_world[0]), float(self.target.p_world[1])),
-            (float(pr.p_world[0]), float(pr.p_world[1])),
-            self._standoff,
-            self.grid,
-            sweep=self.cfg.approach_sweep_m,
-            sweep_clearance=self.cfg.approach_sweep_clearance,
-        )
+        item = (float(self.target.p_world[0]), float(self.target.p_world[1]))
+        here = (float(pr.p_world[0]), float(pr.p_world[1]))
+        goal = None
+        # an item near a step edge: from a pose beside the edge after all (hard_09's crushed
+        # bottle lies on a raised patch, 0.25 m from its edge)
+        for grid in (self.grid, self.grid.relaxed()):
+            goal = approach_pose(
+                item,
+                here,
+                self._standoff,
+                grid,
+                sweep=self.cfg.approach_sweep_m,
+                sweep_clearance=self.cfg.approach_sweep_clearance,
+            )
+            if goal is not None or grid.soft is None:
+                break
         self._approach_end = goal
         back = self.cfg.approach_lookback_m
         if goal is None or back <= 0.0:

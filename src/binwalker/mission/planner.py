@@ -203,8 +203,13 @@ def astar(
     from start to goal; None if the goal is unreachable. A start or goal inside an inflated
     obstacle is moved to the nearest free cell (the robot may begin close to a bench). Where
     no path avoids the grid's `soft` cells, the search is repeated through them."""
+    soft = grid.soft
+    if soft is not None and soft.any():
+        i, j = grid.cell(*goal)
+        if grid.inside(i, j) and soft[i, j]:  # a goal beside an edge: reach it, not near it
+            return _astar(grid.relaxed(), start, goal)
     path = _astar(grid, start, goal)
-    if path is None and grid.soft is not None and grid.soft.any():
+    if path is None and soft is not None and soft.any():
         return _astar(grid.relaxed(), start, goal)
     return path
 

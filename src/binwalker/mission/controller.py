@@ -49,6 +49,7 @@ from binwalker.mission.planner import (
     OccupancyGrid,
     Twist,
     VelocityLimits,
+    add_soft,
     approach_beside,
     astar,
     away_from,
@@ -57,7 +58,7 @@ from binwalker.mission.planner import (
     follow_path,
     in_frame,
     line_free,
-    mark_steps,
+    near_steps,
     remaining_length,
     side_pose,
     wrap,
@@ -316,10 +317,11 @@ class MissionController:
         self.step_cells = 0  # walking-grid cells kept clear of step edges
         if world.elevation is not None:
             # not the servo's grid: its short walks onto an item must reach items near edges
-            jump, margin = self.cfg.step_jump, self.cfg.step_margin
-            self.step_cells = mark_steps(self.grid, world.elevation, jump, margin)
-            mark_steps(self.station_grid, world.elevation, jump, margin)
-            mark_steps(self.approach_grid, world.elevation, jump, margin)
+            # the grids share bounds and resolution: one mask for all three
+            near = near_steps(world.elevation, self.cfg.step_jump, self.cfg.step_margin, self.grid)
+            self.step_cells = add_soft(self.grid, near)
+            add_soft(self.station_grid, near)
+            add_soft(self.approach_grid, near)
         self._station_pose: Pose2D | None = None
         start = (world.start.x, world.start.y)
         self.coverage = Coverage(

@@ -155,28 +155,44 @@ def step_edges(elevation: Heightfield, jump: float) -> np.ndarray:
     return edges
 
 
-def mark_steps(grid: OccupancyGrid, elevation: Heightfield, jump: float, margin: float) -> int:
-    """Occupy (as `soft` cells) the free cells of `grid` closer than `margin` [m] to a step
-    edge of `elevation` (`step_edges`); returns how many. A* walks round them and crosses them
-    only where there is no other way."""
+def near_steps(
+    elevation: Heightfield, jump: float, margin: float, like: OccupancyGrid
+) -> np.ndarray:
+    """(ny, nx) mask on the cells of `like`: closer than `margin` [m] to a step edge of
+    `elevation` (`step_edges`); outside the elevation map, flat."""
     from scipy.ndimage import distance_transform_edt
 
+    ny, nx = like.occupied.shape
     edges = step_edges(elevation, jump)
     if margin <= 0 or not edges.any():
-        return 0
+        return np.zeros((ny, nx), bool)
     dist = distance_transform_edt(~edges) * elevation.resolution
-    ny, nx = grid.occupied.shape
     n = elevation.heights.shape[0]
-    ys = grid.y0 + grid.resolution * np.arange(ny)
-    xs = grid.x0 + grid.resolution * np.arange(nx)
+    ys = like.y0 + like.resolution * np.arange(ny)
+    xs = like.x0 + like.resolution * np.arange(nx)
     i = np.rint((ys + elevation.size / 2) / elevation.resolution).astype(int)
     j = np.rint((xs + elevation.size / 2) / elevation.resolution).astype(int)
     near = dist[np.ix_(np.clip(i, 0, n - 1), np.clip(j, 0, n - 1))] < margin
-    near &= ((i >= 0) & (i < n))[:, None] & ((j >= 0) & (j < n))[None, :]  # outside: flat
-    soft = near & ~grid.occupied
+    near &= ((i >= 0) & (i < n))[:, None] & ((j >= 0) & (j < n))[None, :]
+    return near
+
+
+def add_soft(grid: OccupancyGrid, mask: np.ndarray) -> int:
+    """Occupy the free cells of `mask` as `soft` cells of `grid`; returns how many. A* walks
+    round them and crosses them only where there is no other way. `grid.soft` stays None
+    while no cell is soft."""
+    soft = mask & ~grid.occupied
+    if not soft.any():
+        return 0
     grid.occupied |= soft
     grid.soft = soft if grid.soft is None else grid.soft | soft
     return int(soft.sum())
+
+
+def mark_steps(grid: OccupancyGrid, elevation: Heightfield, jump: float, margin: float) -> int:
+    """Occupy (as `soft` cells) the free cells of `grid` closer than `margin` [m] to a step
+    edge of `elevation`; returns how many."""
+    return add_soft(grid, near_steps(elevation, jump, margin, grid))
 
 
 def _nearest_free(grid: OccupancyGrid, i: int, j: int, max_r: int = 30) -> tuple[int, int] | None:
@@ -203,15 +219,13 @@ def astar(
     from start to goal; None if the goal is unreachable. A start or goal inside an inflated
     obstacle is moved to the nearest free cell (the robot may begin close to a bench). Where
     no path avoids the grid's `soft` cells, the search is repeated through them."""
-    soft = grid.soft
-    if soft is not None and soft.any():
-        i, j = grid.cell(*goal)
-        if grid.inside(i, j) and soft[i, j]:  # a goal beside an edge: reach it, not near it
-            return _astar(grid.relaxed(), start, goal)
-    path = _astar(grid, start, goal)
-    if path is None and soft is not None and soft.any():
+    if grid.soft is None:
+        return _astar(grid, start, goal)
+    i, j = grid.cell(*goal)
+    if grid.inside(i, j) and grid.soft[i, j]:  # a goal beside an edge: reach it, not near it
         return _astar(grid.relaxed(), start, goal)
-    return path
+    path = _astar(grid, start, goal)
+    return path if path is not None else _astar(grid.relaxed(), start, goal)
 
 
 def _astar(

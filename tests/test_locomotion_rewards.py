@@ -113,6 +113,9 @@ def test_contacts_clearance_and_feet_to_hips() -> None:
     clr = rewards.feet_height_clearance(s)
     assert clr[0] == pytest.approx(1.0 + np.exp(-0.0025 / 0.01))
     assert clr[1] == 0.0  # no swing feet
+    tight = rewards.feet_height_clearance_precise(s)
+    assert tight[0] == pytest.approx(1.0 + np.exp(-0.0025 / 0.001)) and tight[1] == 0.0
+    assert tight[0] < clr[0]  # a 5 cm shortfall costs far more under the 3 cm kernel
     s.feet_xy_ref = np.array([[0, 0.08], [0, -0.08], [0, 0.08], [0, -0.08]])
     s.feet_xy_h[1] = s.feet_xy_ref
     s.feet_xy_h[1, 0, 0] = 0.1

@@ -40,6 +40,9 @@ def default_reward_weights() -> dict[str, float]:
         "feet_contact_suggestion": 0.25,
         "feet_height_clearance": 0.25,
         "feet_to_hips": 1.5,
+        # Not in Table I: a tighter clearance kernel (rewards.feet_height_clearance_precise) for
+        # step-focused stages with a higher swing (gait.swing_height); 0 keeps the paper's table.
+        "feet_height_clearance_precise": 0.0,
         # Not in Table I: a penalty on the step the robot falls (rewards.termination); 0 keeps
         # the paper's table. Later training stages set it with --reward termination=W.
         "termination": 0.0,

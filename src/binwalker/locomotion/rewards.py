@@ -161,6 +161,16 @@ def feet_height_clearance(s: RewardState) -> np.ndarray:
     return np.sum(np.exp(-err / 0.01) * s.swing, axis=1)
 
 
+def feet_height_clearance_precise(s: RewardState) -> np.ndarray:
+    """The clearance term with a 3 cm kernel, exp(-err^2 / 0.001): not in Table I.
+
+    The paper's 0.01 kernel pays 85 % for a foot 4 cm under its reference, too little to teach
+    a higher swing; step-focused stages add this term with --reward.
+    """
+    err = (s.foot_height_des - s.foot_height) ** 2
+    return np.sum(np.exp(-err / 0.001) * s.swing, axis=1)
+
+
 def feet_to_hips(s: RewardState) -> np.ndarray:
     """-sum over feet of |p_ref_xy - p_xy|^2 (foot minus hip, horizontal frame)."""
     return -np.sum((s.feet_xy_ref[None] - s.feet_xy_h) ** 2, axis=(1, 2))
@@ -188,6 +198,7 @@ REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
         action_smoothness,
         feet_contact_suggestion,
         feet_height_clearance,
+        feet_height_clearance_precise,
         feet_to_hips,
     )
 }

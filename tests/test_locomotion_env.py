@@ -110,6 +110,19 @@ def test_turn_fraction_commands_turn_in_place() -> None:
     assert np.count_nonzero(env.cmd[:, 0]) == 64  # uniform: translation everywhere
 
 
+def test_cruise_fraction_commands_walk_straight_ahead() -> None:
+    cfg = _small(make_flat_cfg())
+    cfg.num_envs = 64
+    cfg.commands.standing_fraction, cfg.commands.turn_fraction = 0.0, 0.0
+    cfg.commands.cruise_fraction = 1.0
+    env = LocomotionEnv(cfg)
+    assert np.all((env.cmd[:, 0] >= 0.25) & (env.cmd[:, 0] <= 0.45))
+    assert np.all(env.cmd[:, 1] == 0.0) and np.all(np.abs(env.cmd[:, 2]) <= 0.1)
+    cfg.commands.cruise_fraction = 0.0
+    env = LocomotionEnv(cfg)
+    assert (env.cmd[:, 0] < 0.0).any() and (np.abs(env.cmd[:, 1]) > 0.0).all()  # uniform again
+
+
 def test_env_overrides_replace_settings_and_reject_typos_and_wrong_shapes() -> None:
     cfg = apply_env_overrides(
         make_flat_cfg(),

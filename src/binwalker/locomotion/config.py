@@ -61,6 +61,11 @@ class CommandRanges:
     standing_fraction: float = 0.2  # share of commands with zero velocity
     turn_fraction: float = 0.15  # share of commands turning in place (vx = vy = 0, |wz| >= 0.15)
     pose_zero_fraction: float = 0.3  # share of commands with zero height/pitch offset
+    # share of commands cruising straight ahead (vx in cruise_vx, vy = 0, |wz| <= 0.1): the
+    # mission's walks between items; 0 keeps uniform sampling (e.g. a step-crossing stage:
+    # --env commands.cruise_fraction=0.3)
+    cruise_fraction: float = 0.0
+    cruise_vx: tuple[float, float] = (0.25, 0.45)
     resample_s: tuple[float, float] = (5.0, 10.0)
 
 

@@ -182,11 +182,13 @@ class LocomotionEnv(VecEnv):
         wz_max = min(abs(c.wz[0]), abs(c.wz[1]))
         mag = r.uniform(min(0.15, wz_max), wz_max, k)
         cmd[turning, 2] = (np.sign(r.random(k) - 0.5) * mag)[turning]
-        lo = c.standing_fraction + c.turn_fraction
-        cruising = (u >= lo) & (u < lo + c.cruise_fraction)
-        cmd[cruising, 0] = r.uniform(*c.cruise_vx, k)[cruising]
-        cmd[cruising, 1] = 0.0
-        cmd[cruising, 2] = r.uniform(-0.1, 0.1, k)[cruising]
+        if c.cruise_fraction > 0:  # drawn only then: the default keeps the random stream
+            lo = c.standing_fraction + c.turn_fraction
+            cruising = (u >= lo) & (u < lo + c.cruise_fraction)
+            n = int(cruising.sum())
+            cmd[cruising, 0] = r.uniform(*c.cruise_vx, n)
+            cmd[cruising, 1] = 0.0
+            cmd[cruising, 2] = r.uniform(-0.1, 0.1, n)
         zero_pose = r.random(k) < c.pose_zero_fraction
         cmd[zero_pose, 3:] = 0.0
         self.cmd[ids] = cmd

@@ -155,10 +155,14 @@ def feet_contact_suggestion(s: RewardState) -> np.ndarray:
     return -np.sum(np.abs(s.contact_des - s.contact), axis=1)
 
 
+def _swing_clearance(s: RewardState, kernel: float) -> np.ndarray:
+    err = (s.foot_height_des - s.foot_height) ** 2
+    return np.sum(np.exp(-err / kernel) * s.swing, axis=1)
+
+
 def feet_height_clearance(s: RewardState) -> np.ndarray:
     """sum over swing feet of exp(-(p_des_z + h_terrain - p_z)^2 / 0.01), heights above terrain."""
-    err = (s.foot_height_des - s.foot_height) ** 2
-    return np.sum(np.exp(-err / 0.01) * s.swing, axis=1)
+    return _swing_clearance(s, 0.01)
 
 
 def feet_height_clearance_precise(s: RewardState) -> np.ndarray:
@@ -167,8 +171,7 @@ def feet_height_clearance_precise(s: RewardState) -> np.ndarray:
     The paper's 0.01 kernel pays 85 % for a foot 4 cm under its reference, too little to teach
     a higher swing; step-focused stages add this term with --reward.
     """
-    err = (s.foot_height_des - s.foot_height) ** 2
-    return np.sum(np.exp(-err / 0.001) * s.swing, axis=1)
+    return _swing_clearance(s, 0.001)
 
 
 def feet_to_hips(s: RewardState) -> np.ndarray:

@@ -811,11 +811,9 @@ class MissionController:
         assert self.target is not None
         item = (float(self.target.p_world[0]), float(self.target.p_world[1]))
         here = (float(pr.p_world[0]), float(pr.p_world[1]))
-        goal = None
-        # an item near a step edge: from a pose beside the edge after all (hard_09's crushed
-        # bottle lies on a raised patch, 0.25 m from its edge)
-        for grid in (self.grid, self.grid.relaxed()):
-            goal = approach_pose(
+
+        def pose_on(grid: OccupancyGrid) -> tuple[float, float, float] | None:
+            return approach_pose(
                 item,
                 here,
                 self._standoff,
@@ -823,8 +821,13 @@ class MissionController:
                 sweep=self.cfg.approach_sweep_m,
                 sweep_clearance=self.cfg.approach_sweep_clearance,
             )
-            if goal is not None or grid.soft is None:
-                break
+
+        goal = pose_on(self.grid)
+        if goal is None and self.grid.soft is not None:
+            # an item near a step edge: from a pose beside the edge after all (hard_09's
+            # crushed bottle lies on a raised patch, 0.25 m from its edge); the relaxed copy
+            # is built only here
+            goal = pose_on(self.grid.relaxed())
         self._approach_end = goal
         back = self.cfg.approach_lookback_m
         if goal is None or back <= 0.0:

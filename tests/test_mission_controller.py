@@ -473,12 +473,12 @@ def test_every_shipped_map_is_searched_and_cleared_by_the_logic() -> None:
     from binwalker.mission import scenario as scn
     from binwalker.mission.controller import MissionConfig
     from binwalker.mission.planner import VelocityLimits
-    from binwalker.world.terrain import make_rough
+    from binwalker.world.scene import ground_heightfield
 
     cfg = MissionConfig(limits=VelocityLimits(0.45, 0.22, 0.45))
     for sc in [*scn.suite("picnic"), *scn.suite("hard"), scn.builtin("demo_picnic")]:
         rough = sc.scene.terrain == "rough"
-        elevation = make_rough(sc.scene.seed, sc.scene.rough) if rough else None
+        elevation = ground_heightfield(sc.scene)
         world = map_from_scene(
             sc.scene.obstacles, sc.scene.station, sc.scene.robot, elevation=elevation
         )

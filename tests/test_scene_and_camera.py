@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
 import pytest
@@ -54,6 +56,31 @@ def test_rough_scene_is_rough_and_seeded() -> None:
     xs = np.linspace(-0.4, 0.4, 9)
     heights = a.heightfield.height_at(xs, xs)
     assert np.ptp(heights) < 0.005
+
+
+def test_rough_ground_is_level_round_the_station_and_unchanged_elsewhere() -> None:
+    """hard_08's station stood on a ramp (0.23 m of relief under its unloading poses); the
+    station's pad levels it, and the ground away from the pad is the pad-less ground."""
+    from binwalker.mission import scenario as scn
+    from binwalker.world.scene import ground_heightfield
+    from binwalker.world.terrain import make_rough
+
+    sc = scn.builtin("hard/hard_08")
+    st = sc.scene.station
+    assert st is not None
+    bare = make_rough(sc.scene.seed, sc.scene.rough)
+    hf = ground_heightfield(sc.scene)
+    assert hf is not None
+    n = hf.heights.shape[0]
+    X, Y = np.meshgrid(*(2 * [np.linspace(-hf.size / 2, hf.size / 2, n)]))
+    r = np.hypot(X - st.x, Y - st.y)
+    assert np.ptp(bare.heights[r < sc.scene.rough.pad_radius]) > 0.15
+    assert np.ptp(hf.heights[r < sc.scene.rough.pad_radius]) < 1e-9
+    far = r > 4.0
+    np.testing.assert_allclose(hf.heights[far], bare.heights[far], rtol=0, atol=1e-12)
+    assert np.ptp(hf.heights[far]) > 0.1  # the rest keeps its ramps and steps
+    scene = build_scene(replace(sc.scene, litter=(), obstacles=()))
+    assert scene.ground_height(st.x, st.y) == pytest.approx(float(hf.height_at(st.x, st.y)))
 
 
 def test_step_rings_climb_and_descend_every_metre() -> None:

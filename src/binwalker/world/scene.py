@@ -100,6 +100,14 @@ class Scene:
         )
 
 
+def ground_heightfield(cfg: SceneConfig) -> Heightfield | None:
+    """The scene's rough ground (None on flat ground), levelled around the station."""
+    if cfg.terrain == "flat":
+        return None
+    pads = () if cfg.station is None else ((cfg.station.x, cfg.station.y),)
+    return make_rough(cfg.seed, cfg.rough, pads=pads)
+
+
 def _add_ground(spec: mujoco.MjSpec, cfg: SceneConfig) -> Heightfield | None:
     spec.add_texture(
         name="ground_tex",
@@ -124,7 +132,8 @@ def _add_ground(spec: mujoco.MjSpec, cfg: SceneConfig) -> Heightfield | None:
             friction=[1.0, 0.01, 0.001],
         )
         return None
-    hf = make_rough(cfg.seed, cfg.rough)
+    hf = ground_heightfield(cfg)
+    assert hf is not None
     add_heightfield_geom(
         spec, hf, "rough", "ground", material="ground_mat", friction=[1.0, 0.01, 0.001]
     )

@@ -6,6 +6,8 @@ locomotion curriculum can rebuild the same ground and query its height anywhere.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import mujoco
@@ -27,6 +29,11 @@ class RoughTerrainConfig:
     # locomotion policy's rough-terrain bar. Each patch gets 50-100 % of this.
     step_height: float = 0.05  # height of the small steps
     clear_radius: float = 1.0  # flat disc around the origin for spawning [m]
+    # level disc around each pad centre (the unloading station): no ramp or step reaches it
+    # and the bumps blend out over `pad_blend` [m]. A station generated on a ramp stood half
+    # sunk into it, and its unloading poses lay on the ramp's flank (hard_08).
+    pad_radius: float = 1.2
+    pad_blend: float = 0.5
     # diagnostic ground instead of the above: concentric 1 m wide rings round the origin,
     # alternately `step_height` up and flat (a walk from the centre in any direction climbs a
     # step at r = 1, 3, 5 m and steps down at r = 2, 4, 6 m)
@@ -73,8 +80,12 @@ def _smooth_noise(rng: np.random.Generator, n: int, cells: float) -> np.ndarray:
     return rows[:, i0] * (1 - w)[None, :] + rows[:, i0 + 1] * w[None, :]
 
 
-def make_rough(seed: int, cfg: RoughTerrainConfig | None = None) -> Heightfield:
-    """Bumps everywhere, plus ramps and small steps in random patches away from the origin."""
+def make_rough(
+    seed: int, cfg: RoughTerrainConfig | None = None, pads: Sequence[tuple[float, float]] = ()
+) -> Heightfield:
+    """Bumps everywhere, plus ramps and small steps in random patches away from the origin and
+    from the level `pads` (x, y) [m]. Every patch draws its random numbers whether or not a pad
+    drops it, so the ground away from the pads does not depend on them."""
     cfg = cfg or RoughTerrainConfig()
     rng = np.random.default_rng(seed)
     n = int(round(cfg.size / cfg.resolution)) + 1
@@ -90,17 +101,31 @@ def make_rough(seed: int, cfg: RoughTerrainConfig | None = None) -> Heightfield:
         if np.hypot(cx, cy) < cfg.clear_radius + 1.5:
             continue
         half = rng.uniform(0.6, 1.2)
+        ramp = rng.random() < 0.5
+        scale = rng.uniform(0.5, 1.0)
+        # distance from each pad centre to the patch's square [m]
+        reach = [
+            math.hypot(max(abs(px - cx) - half, 0.0), max(abs(py - cy) - half, 0.0))
+            for px, py in pads
+        ]
+        if reach and min(reach) < cfg.pad_radius + cfg.pad_blend:
+            continue
         d = np.maximum(np.abs(X - cx), np.abs(Y - cy))
-        if rng.random() < 0.5:
-            peak = cfg.slope * half * rng.uniform(0.5, 1.0)
+        if ramp:
+            peak = cfg.slope * half * scale
             h += np.clip(peak - cfg.slope * d, 0.0, None)
         else:
-            h += np.where(d < half, cfg.step_height * rng.uniform(0.5, 1.0), 0.0)
+            h += np.where(d < half, cfg.step_height * scale, 0.0)
     h -= h[np.hypot(X, Y) < cfg.clear_radius].mean() if cfg.clear_radius > 0 else h.min()
     # Flatten the spawn disc smoothly.
     r = np.hypot(X, Y)
     blend = np.clip((r - cfg.clear_radius) / 0.5, 0.0, 1.0)
     h = h * blend
+    for px, py in pads:  # level the pads at their mean height, blending the bumps out
+        r = np.hypot(X - px, Y - py)
+        level = h[r < cfg.pad_radius].mean()
+        w = np.clip((r - cfg.pad_radius) / cfg.pad_blend, 0.0, 1.0)
+        h = level + (h - level) * w
     h -= min(h.min(), 0.0)  # heightfields are non-negative; lift everything
     return Heightfield(h, cfg.size, cfg.resolution)
 

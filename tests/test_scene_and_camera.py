@@ -81,6 +81,9 @@ def test_rough_ground_is_level_round_the_station_and_unchanged_elsewhere() -> No
     assert np.ptp(hf.heights[far]) > 0.1  # the rest keeps its ramps and steps
     scene = build_scene(replace(sc.scene, litter=(), obstacles=()))
     assert scene.ground_height(st.x, st.y) == pytest.approx(float(hf.height_at(st.x, st.y)))
+    # a pad beyond the ground's square levels nothing (and leaves no NaN)
+    off = make_rough(sc.scene.seed, sc.scene.rough, pads=((hf.size, 0.0),))
+    np.testing.assert_array_equal(off.heights, bare.heights)
 
 
 def test_step_rings_climb_and_descend_every_metre() -> None:

@@ -222,3 +222,21 @@ def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: P
         bad = tmp_path / "bad.pt"
         torch.save({"weights": torch.zeros(2)}, bad)
         train(tmp_path / "bad_run", 1, init_from=bad, env_overrides=small)
+
+
+def test_tracking_gain_is_the_slope_of_the_settled_pose_on_its_command() -> None:
+    """A policy that moves a third of the commanded pitch has a pitch gain of 1/3, whatever its
+    offset; full height tracking has gain 1; commands that never vary give no gain."""
+    from binwalker.locomotion.evaluate import tracking_gains
+
+    rng = np.random.default_rng(0)
+    p_cmd = rng.uniform(-0.3, 0.3, 400)
+    h_cmd = rng.uniform(-0.15, 0.05, 400)
+    pitch = 0.02 + p_cmd / 3 + rng.normal(0.0, 0.01, 400)
+    pairs = list(zip(h_cmd, h_cmd, p_cmd, pitch, strict=True))
+    gains = tracking_gains(pairs)
+    assert gains["pitch"] == pytest.approx(1 / 3, abs=0.01)
+    assert gains["height"] == pytest.approx(1.0)
+    flat = tracking_gains([(0.0, 0.01, 0.0, 0.02)] * 10)
+    assert flat == {"height": None, "pitch": None}
+    assert tracking_gains([]) == {"height": None, "pitch": None}

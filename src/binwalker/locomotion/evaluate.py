@@ -127,6 +127,22 @@ def _sample_command(rng: np.random.Generator, cfg: EvalConfig, train_cfg: Any) -
     return BaseCommand(vx, vy, wz, rng.uniform(*c.height), rng.uniform(*c.pitch))
 
 
+def tracking_gains(pairs: list[tuple[float, float, float, float]]) -> dict[str, float | None]:
+    """Least-squares slope of the settled base height and pitch (relative to nominal) on their
+    commands, from (h_cmd, h, pitch_cmd, pitch) samples: 1 tracks the command in full, 0.35
+    moves a third of the way. An RMSE alone does not tell a gain from noise. None when the
+    commands did not vary."""
+    a = np.asarray(pairs, dtype=float).reshape(-1, 4)
+
+    def slope(x: np.ndarray, y: np.ndarray) -> float | None:
+        if len(x) < 2 or np.ptp(x) < 1e-6:
+            return None
+        xc = x - x.mean()
+        return float(np.dot(xc, y - y.mean()) / np.dot(xc, xc))
+
+    return {"height": slope(a[:, 0], a[:, 1]), "pitch": slope(a[:, 2], a[:, 3])}
+
+
 def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str, Any]:
     t_wall = time.perf_counter()
     rng = np.random.default_rng(cfg.seed)
@@ -140,6 +156,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     n_ctrl = int(round(cfg.episode_s / policy.control_dt))
     errs: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "wz", "height", "pitch")}
     errs_all: dict[str, list[float]] = {k: [] for k in errs}
+    pose_pairs: list[tuple[float, float, float, float]] = []  # settled (h_cmd, h, p_cmd, p)
     falls = 0
     fall_events: list[dict[str, Any]] = []
     nominal = policy.cfg.nominal_height
@@ -210,6 +227,8 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                 errs_all[key].append(float(val))
                 if since_change >= cfg.settle_s:
                     errs[key].append(float(val))
+            if since_change >= cfg.settle_s:
+                pose_pairs.append((cmd.height, height - nominal, cmd.pitch, float(pitch[0])))
         falls += int(fell)
 
     def rmse(d: dict[str, list[float]]) -> dict[str, float]:
@@ -224,6 +243,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "falls_per_episode": falls / cfg.episodes,
         "rmse": rmse(errs),
         "rmse_all": rmse(errs_all),
+        "tracking_gain": tracking_gains(pose_pairs),
         "terrain": cfg.terrain,
         "push_m_s": cfg.push,
         "episode_s": cfg.episode_s,

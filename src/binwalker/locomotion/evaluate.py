@@ -223,11 +223,12 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                 "height": height - (nominal + cmd.height),
                 "pitch": pitch[0] - cmd.pitch,
             }
+            settled = since_change >= cfg.settle_s
             for key, val in e.items():
                 errs_all[key].append(float(val))
-                if since_change >= cfg.settle_s:
+                if settled:
                     errs[key].append(float(val))
-            if since_change >= cfg.settle_s:
+            if settled:
                 pose_pairs.append((cmd.height, height - nominal, cmd.pitch, float(pitch[0])))
         falls += int(fell)
 

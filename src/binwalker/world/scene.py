@@ -123,7 +123,8 @@ def _add_ground(spec: mujoco.MjSpec, cfg: SceneConfig) -> Heightfield | None:
     )
     mat = spec.add_material(name="ground_mat", texrepeat=[20, 20], texuniform=True)
     mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground_tex"
-    if cfg.terrain == "flat":
+    hf = ground_heightfield(cfg)
+    if hf is None:  # flat ground
         spec.worldbody.add_geom(
             name="ground",
             type=mujoco.mjtGeom.mjGEOM_PLANE,
@@ -132,8 +133,6 @@ def _add_ground(spec: mujoco.MjSpec, cfg: SceneConfig) -> Heightfield | None:
             friction=[1.0, 0.01, 0.001],
         )
         return None
-    hf = ground_heightfield(cfg)
-    assert hf is not None
     add_heightfield_geom(
         spec, hf, "rough", "ground", material="ground_mat", friction=[1.0, 0.01, 0.001]
     )

@@ -123,9 +123,10 @@ def make_rough(
     h = h * blend
     for px, py in pads:  # level the pads at their mean height, blending the bumps out
         r = np.hypot(X - px, Y - py)
-        if not np.any(r < cfg.pad_radius):  # a pad off the ground's square levels nothing
+        inside = r < cfg.pad_radius
+        if not inside.any():  # a pad off the ground's square levels nothing
             continue
-        level = h[r < cfg.pad_radius].mean()
+        level = h[inside].mean()
         w = np.clip((r - cfg.pad_radius) / cfg.pad_blend, 0.0, 1.0)
         h = level + (h - level) * w
     h -= min(h.min(), 0.0)  # heightfields are non-negative; lift everything

@@ -80,6 +80,10 @@ def test_orientation_height_and_pitch_follow_commands_and_terrain() -> None:
     assert h[0] == pytest.approx(1.0) and h[1] == pytest.approx(np.exp(-0.01 / 0.01))
     assert rewards.base_height_precise(s)[1] < h[1]
     assert rewards.base_pitch_precise(s)[0] == pytest.approx(1.0)
+    assert rewards.base_pitch_tracking(s)[0] == pytest.approx(1.0)
+    # 0.3 rad short of the 0.3 rad target: the precise kernel is flat, the wide one is not
+    assert rewards.base_pitch_precise(s)[1] < 1e-10
+    assert rewards.base_pitch_tracking(s)[1] == pytest.approx(np.exp(-0.09 / 0.04))
 
 
 def test_effort_terms() -> None:

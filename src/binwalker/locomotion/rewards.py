@@ -109,6 +109,16 @@ def base_pitch_precise(s: RewardState) -> np.ndarray:
     return np.exp(-((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) / 0.0025)
 
 
+def base_pitch_tracking(s: RewardState) -> np.ndarray:
+    """exp(-(theta_terrain + theta_des - theta)^2 / 0.04): a wide pitch kernel, not in Table I.
+
+    The 0.0025 kernel of `base_pitch_precise` is flat beyond ~0.1 rad of error (e^-16 at
+    0.2 rad), so a policy that has stopped following the pitch command gets no gradient back
+    from it; this 0.2 rad kernel still pays 37 % at 0.2 rad. Weight 0 by default.
+    """
+    return np.exp(-((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) / 0.04)
+
+
 def joint_torques(s: RewardState) -> np.ndarray:
     """-|tau|^2."""
     return -np.sum(s.tau**2, axis=1)
@@ -192,6 +202,7 @@ REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
         base_height,
         base_height_precise,
         base_pitch_precise,
+        base_pitch_tracking,
         joint_torques,
         joint_acceleration,
         joint_energy,

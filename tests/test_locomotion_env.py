@@ -12,6 +12,7 @@ import yaml
 
 from binwalker.locomotion.config import (
     apply_env_overrides,
+    apply_ppo_overrides,
     make_flat_cfg,
     make_ppo_cfg,
     make_rough_cfg,
@@ -141,6 +142,20 @@ def test_env_overrides_replace_settings_and_reject_typos_and_wrong_shapes() -> N
         apply_env_overrides(make_flat_cfg(), {"num_envs": 1.5})
     with pytest.raises(ValueError, match="true or false"):
         apply_env_overrides(make_flat_cfg(), {"terrain.enabled": 1})
+
+
+def test_ppo_overrides_replace_runner_settings_and_reject_typos() -> None:
+    base = make_ppo_cfg()
+    cfg = apply_ppo_overrides(base, {"algorithm.desired_kl": 0.002, "num_steps_per_env": 48})
+    assert cfg["algorithm"]["desired_kl"] == 0.002 and cfg["num_steps_per_env"] == 48
+    assert base["algorithm"]["desired_kl"] == 0.01  # the default config is not modified
+    assert cfg["algorithm"]["clip_param"] == base["algorithm"]["clip_param"]
+    with pytest.raises(KeyError, match="desired_kll"):
+        apply_ppo_overrides(base, {"algorithm.desired_kll": 0.002})
+    with pytest.raises(ValueError, match="PPO setting 'num_steps_per_env' must be a whole"):
+        apply_ppo_overrides(base, {"num_steps_per_env": 2.5})
+    with pytest.raises(ValueError, match="must be a string"):
+        apply_ppo_overrides(base, {"algorithm.schedule": 1})
 
 
 def test_the_curriculum_tiles_can_be_chosen_by_type() -> None:

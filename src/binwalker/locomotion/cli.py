@@ -29,6 +29,7 @@ def _train(args: argparse.Namespace) -> int:
         env_overrides=_parse_env_overrides(args.env),
         start_level=args.start_level,
         critic_warmup=args.critic_warmup,
+        ppo_overrides=_parse_env_overrides(args.ppo, "--ppo", "algorithm.desired_kl=0.002"),
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -47,18 +48,18 @@ def _parse_overrides(items: list[str]) -> dict[str, float]:
     return out
 
 
-def _parse_env_overrides(items: list[str]) -> dict[str, Any]:
+def _parse_env_overrides(
+    items: list[str], flag: str = "--env", example: str = "randomization.friction=[0.4,1.25]"
+) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep or not key:
-            raise SystemExit(
-                f"error: --env {item!r} must be KEY=VALUE, e.g. randomization.friction=[0.4,1.25]"
-            )
+            raise SystemExit(f"error: {flag} {item!r} must be KEY=VALUE, e.g. {example}")
         try:
             out[key] = yaml.safe_load(value)
         except yaml.YAMLError as exc:
-            raise SystemExit(f"error: --env {item!r}: value is not YAML ({exc})") from None
+            raise SystemExit(f"error: {flag} {item!r}: value is not YAML ({exc})") from None
     return out
 
 
@@ -96,6 +97,14 @@ def register(groups: dict[str, Any]) -> None:
         metavar="KEY=VALUE",
         help="override an env setting of a new run by dotted key, e.g. "
         "commands.turn_fraction=0.25 (repeatable)",
+    )
+    p.add_argument(
+        "--ppo",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a runner/PPO setting of a new run by dotted key, e.g. "
+        "algorithm.desired_kl=0.002 or num_steps_per_env=48 (repeatable)",
     )
     p.add_argument(
         "--entropy-coef", type=float, default=None, help="PPO entropy coefficient of a new run"

@@ -221,41 +221,50 @@ def apply_env_overrides(cfg: LocomotionEnvConfig, overrides: dict[str, Any]) -> 
     A key must name an existing setting, and the new value must have the old one's kind (number,
     flag, pair of numbers, ...): a typo or a wrong shape fails here, before any training starts.
     """
-    data = to_dict(cfg)
+    return from_dict(_override(to_dict(cfg), overrides, "env setting"))
+
+
+def apply_ppo_overrides(ppo_cfg: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """A copy of an rsl-rl runner config (`make_ppo_cfg`) with dotted-key settings replaced,
+    e.g. {"algorithm.desired_kl": 0.002, "num_steps_per_env": 48}; checked as the env's."""
+    return _override(copy.deepcopy(ppo_cfg), overrides, "PPO setting")
+
+
+def _override(data: dict[str, Any], overrides: dict[str, Any], what: str) -> dict[str, Any]:
     for key, value in overrides.items():
         node = data
         *parents, leaf = key.split(".")
         for part in parents:
             if not isinstance(node.get(part), dict):
-                raise KeyError(f"env setting {key!r} unknown: {part!r} is not a settings group")
+                raise KeyError(f"{what} {key!r} unknown: {part!r} is not a settings group")
             node = node[part]
         if leaf not in node or isinstance(node[leaf], dict):
             known = sorted(k for k, v in node.items() if not isinstance(v, dict))
-            raise KeyError(f"env setting {key!r} unknown; expected one of {known}")
-        node[leaf] = _checked_like(key, node[leaf], value)
-    return from_dict(data)
+            raise KeyError(f"{what} {key!r} unknown; expected one of {known}")
+        node[leaf] = _checked_like(f"{what} {key!r}", node[leaf], value)
+    return data
 
 
-def _checked_like(key: str, old: Any, value: Any) -> Any:
+def _checked_like(name: str, old: Any, value: Any) -> Any:
     if isinstance(old, bool):
         if not isinstance(value, bool):
-            raise ValueError(f"env setting {key!r} must be true or false, got {value!r}")
+            raise ValueError(f"{name} must be true or false, got {value!r}")
         return value
     if isinstance(old, (int, float)):
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ValueError(f"env setting {key!r} must be a number, got {value!r}")
+            raise ValueError(f"{name} must be a number, got {value!r}")
         if isinstance(old, float):
             return float(value)
         if not float(value).is_integer():
-            raise ValueError(f"env setting {key!r} must be a whole number, got {value!r}")
+            raise ValueError(f"{name} must be a whole number, got {value!r}")
         return int(value)
     if isinstance(old, (list, tuple)):
         if not isinstance(value, (list, tuple)) or len(value) != len(old):
-            raise ValueError(f"env setting {key!r} must be a list of {len(old)}, got {value!r}")
+            raise ValueError(f"{name} must be a list of {len(old)}, got {value!r}")
         pairs = enumerate(zip(old, value, strict=True))
-        return [_checked_like(f"{key}[{i}]", o, v) for i, (o, v) in pairs]
+        return [_checked_like(f"{name}[{i}]", o, v) for i, (o, v) in pairs]
     if isinstance(old, str):
         if not isinstance(value, str):
-            raise ValueError(f"env setting {key!r} must be a string, got {value!r}")
+            raise ValueError(f"{name} must be a string, got {value!r}")
         return value
-    raise ValueError(f"env setting {key!r} cannot be overridden from the command line")
+    raise ValueError(f"{name} cannot be overridden from the command line")

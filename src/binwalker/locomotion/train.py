@@ -23,6 +23,7 @@ import yaml
 from binwalker.locomotion.config import (
     LocomotionEnvConfig,
     apply_env_overrides,
+    apply_ppo_overrides,
     from_dict,
     make_flat_cfg,
     make_ppo_cfg,
@@ -186,6 +187,7 @@ def train(
     env_overrides: dict[str, Any] | None = None,
     start_level: int | None = None,
     critic_warmup: int = 50,
+    ppo_overrides: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
 
@@ -196,6 +198,8 @@ def train(
     reward_overrides: reward weights replacing the defaults of a new run (`--reward k=v`).
     env_overrides: env settings of a new run by dotted key
         (`--env randomization.friction=[0.4,1.25]`).
+    ppo_overrides: runner and PPO settings of a new run by dotted key
+        (`--ppo algorithm.desired_kl=0.002`).
     start_level: rough terrain only; spread the robots uniformly over curriculum rows
         0..start_level instead of starting them all on row 0 (or on the rows saved with the
         run, which `resume` restores otherwise).
@@ -225,6 +229,8 @@ def train(
                 env_cfg.impratio = 1.0
         if env_overrides:
             env_cfg = apply_env_overrides(env_cfg, env_overrides)
+        if ppo_overrides:
+            ppo_cfg = apply_ppo_overrides(ppo_cfg, ppo_overrides)
         for key, value in (reward_overrides or {}).items():
             if key not in env_cfg.rewards:
                 raise KeyError(f"unknown reward {key!r}; expected one of {sorted(env_cfg.rewards)}")

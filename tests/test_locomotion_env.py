@@ -212,7 +212,13 @@ def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: P
 
     from binwalker.locomotion.export import export_policy
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
-    from binwalker.locomotion.train import EXPORT_CHECKPOINT, latest_checkpoint, train
+    from binwalker.locomotion.train import (
+        ADAPTIVE_MIN_LR,
+        EXPORT_CHECKPOINT,
+        finetune_start_lr,
+        latest_checkpoint,
+        train,
+    )
 
     shipped = tmp_path / "shipped"  # the shipped actor alone (no run checkpoint beside it)
     shutil.copytree(DEFAULT_POLICY_DIR, shipped, ignore=shutil.ignore_patterns(EXPORT_CHECKPOINT))
@@ -226,6 +232,9 @@ def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: P
     exported = torch.jit.load(str(shipped / "policy.pt")).state_dict()
     for key, value in exported.items():  # the warm-up left the actor as it was
         assert torch.equal(state["actor_state_dict"][key], value), key
+    # PPO takes over from the adaptive schedule's floor, not the config's 1e-3 (no jolt)
+    assert state["optimizer_state_dict"]["param_groups"][0]["lr"] == ADAPTIVE_MIN_LR
+    assert finetune_start_lr({"schedule": "fixed", "learning_rate": 3e-4}) == 3e-4
     export_policy(ckpt, run, tmp_path / "out")
     assert (tmp_path / "out" / EXPORT_CHECKPOINT).is_file()
     again = tmp_path / "again"  # from an export with its run state: critic and optimizer too

@@ -111,6 +111,24 @@ def init_actor_from_export(runner: Any, folder: Path) -> int:
     return 0
 
 
+# rsl-rl's adaptive schedule never goes below this learning rate
+ADAPTIVE_MIN_LR = 1e-5
+
+
+def finetune_start_lr(algorithm: dict[str, Any]) -> float:
+    """The learning rate PPO starts at after the critic warm-up of an imported actor.
+
+    With the adaptive schedule: its floor, from which the schedule raises the rate (x1.5 per
+    mini-batch) until the KL reaches its target. Starting at the config's 1e-3 instead, the
+    first mini-batches took steps of 1e-3, 7e-4, ... before the schedule cut the rate: a jolt
+    that spoilt the imported actor (pitch RMSE in the training env 0.012 -> 0.036 and 1 -> 3
+    falls in 64 robots after 25 iterations, docs/benchmarks.md). A fixed schedule keeps its rate.
+    """
+    if algorithm.get("schedule") == "adaptive":
+        return ADAPTIVE_MIN_LR
+    return float(algorithm["learning_rate"])
+
+
 @contextmanager
 def frozen_actor(runner: Any) -> Iterator[None]:
     """Hold the actor (weights, noise, observation normaliser) while the critic alone learns."""
@@ -274,7 +292,7 @@ def train(
         if warmup > 0:  # a fresh critic learns the values of the imported actor first
             with frozen_actor(runner):
                 runner.learn(num_learning_iterations=warmup, init_at_random_ep_len=True)
-            runner.alg.learning_rate = ppo_cfg["algorithm"]["learning_rate"]
+            runner.alg.learning_rate = finetune_start_lr(ppo_cfg["algorithm"])
             for group in runner.alg.optimizer.param_groups:
                 group["lr"] = runner.alg.learning_rate
         runner.learn(

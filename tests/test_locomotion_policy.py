@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -61,3 +63,27 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
     assert r["friction"] == [1.0, 1.0]
     assert r["arm"] == "rest" and r["command_scale"] == 0.5
     assert set(r["turn_in_place"]) == {"samples", "wz_rmse", "rate_ratio_median"}
+
+
+def test_batched_evaluation_can_take_its_conditions_from_another_policy(tmp_path: Path) -> None:
+    import shutil
+
+    import yaml
+
+    from binwalker.locomotion.batch_eval import evaluate_batched
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+
+    other = tmp_path / "other"  # the shipped policy with other training ranges in its config
+    shutil.copytree(DEFAULT_POLICY_DIR, other)
+    data = yaml.safe_load((other / "config.yaml").read_text())
+    data["env"]["randomization"]["friction"] = [0.7, 0.9]
+    (other / "config.yaml").write_text(yaml.safe_dump(data))
+    own = evaluate_batched(other, robots=2, seconds=0.2, settle_s=0.1)
+    assert own["friction"] == [0.7, 0.9] and own["conditions_of"] == str(other)
+    same = evaluate_batched(
+        other, robots=2, seconds=0.2, settle_s=0.1, conditions_of=DEFAULT_POLICY_DIR
+    )
+    shipped = yaml.safe_load((DEFAULT_POLICY_DIR / "config.yaml").read_text())["env"]
+    assert same["friction"] == list(shipped["randomization"]["friction"])
+    with pytest.raises(FileNotFoundError, match="conditions-of"):
+        evaluate_batched(other, robots=2, seconds=0.2, conditions_of=tmp_path)

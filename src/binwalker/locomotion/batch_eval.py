@@ -40,11 +40,15 @@ def evaluate_batched(
     arm: str = "random",
     command_scale: float = 1.0,
     friction: float | None = None,
+    conditions_of: Path | None = None,
 ) -> dict[str, Any]:
     """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation) or "rest"
     (the pose the mission walks in). `command_scale` shrinks the velocity command ranges (the
     mission walks at 70 % of them). `friction`: one ground friction for all robots (the
-    deployment scenes use 1.0) instead of the training range."""
+    deployment scenes use 1.0) instead of the training range. `conditions_of`: a policy folder
+    whose config gives the command ranges and the randomization (friction, masses, pushes, ...)
+    instead of the evaluated policy's own, so that policies trained under different ranges are
+    scored under the same conditions (e.g. a fine-tuned stage against the shipped policy)."""
     import onnxruntime as ort
     import torch
 
@@ -64,6 +68,12 @@ def evaluate_batched(
     torch.set_num_threads(1)
     t_wall = time.perf_counter()
     cfg = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
+    if conditions_of is not None:
+        other = conditions_of / "config.yaml"
+        if not other.is_file():
+            raise FileNotFoundError(f"no config.yaml in {conditions_of} (--conditions-of)")
+        ref = from_dict(yaml.safe_load(other.read_text())["env"])
+        cfg.commands, cfg.randomization = ref.commands, ref.randomization
     control_dt = cfg.physics_dt * cfg.decimation
     decimation = int(round(control_dt / physics_dt))
     if decimation < 1 or abs(decimation * physics_dt - control_dt) > 1e-9:
@@ -137,5 +147,6 @@ def evaluate_batched(
         "pushes": f"+-{cfg.randomization.push_velocity} m/s every "
         f"{cfg.randomization.push_interval_s[0]:g}-{cfg.randomization.push_interval_s[1]:g} s",
         "policy_dir": str(policy_dir),
+        "conditions_of": str(conditions_of or policy_dir),
         "wall_time_s": time.perf_counter() - t_wall,
     }

@@ -262,6 +262,13 @@ def _register_more(groups: dict[str, Any]) -> None:
         help="diagnostic: the policy in the batched training env (many robots, any contact model)",
     )
     p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
+    p.add_argument(
+        "--conditions-of",
+        default=None,
+        metavar="DIR",
+        help="take the command ranges and randomization from this policy folder's config "
+        "(e.g. src/binwalker/assets/locomotion) instead of the evaluated policy's",
+    )
     p.add_argument("--contact-cone", choices=("elliptic", "pyramidal"), default="elliptic")
     p.add_argument("--impratio", type=float, default=10.0)
     p.add_argument("--physics-dt", type=float, default=0.002, help="[s]")
@@ -297,6 +304,7 @@ def _eval_batch(args: argparse.Namespace) -> int:
             arm=args.arm,
             command_scale=args.command_scale,
             friction=args.friction,
+            conditions_of=Path(args.conditions_of) if args.conditions_of else None,
         )
     except (FileNotFoundError, ValueError) as exc:
         print(f"error: {exc}")

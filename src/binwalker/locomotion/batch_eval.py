@@ -19,9 +19,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
-from binwalker.locomotion.config import from_dict
+from binwalker.locomotion.config import read_env_config
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
 
 KEYS = ("vx", "vy", "wz", "height", "pitch")
@@ -67,12 +66,12 @@ def evaluate_batched(
         raise ValueError(f"friction must be > 0, got {friction}")
     torch.set_num_threads(1)
     t_wall = time.perf_counter()
-    cfg = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
+    cfg = read_env_config(cfg_path)
     if conditions_of is not None:
         other = conditions_of / "config.yaml"
         if not other.is_file():
             raise FileNotFoundError(f"no config.yaml in {conditions_of} (--conditions-of)")
-        ref = from_dict(yaml.safe_load(other.read_text())["env"])
+        ref = read_env_config(other)
         cfg.commands, cfg.randomization = ref.commands, ref.randomization
     control_dt = cfg.physics_dt * cfg.decimation
     decimation = int(round(control_dt / physics_dt))

@@ -26,10 +26,10 @@ def _train(args: argparse.Namespace) -> int:
         contact_cone=args.contact_cone,
         update_threads=args.update_threads,
         init_std_scale=args.init_std_scale,
-        env_overrides=_parse_env_overrides(args.env),
+        env_overrides=_parse_dotted_overrides(args.env),
         start_level=args.start_level,
         critic_warmup=args.critic_warmup,
-        ppo_overrides=_parse_env_overrides(args.ppo, "--ppo", "algorithm.desired_kl=0.002"),
+        ppo_overrides=_parse_dotted_overrides(args.ppo, "--ppo", "algorithm.desired_kl=0.002"),
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -48,7 +48,7 @@ def _parse_overrides(items: list[str]) -> dict[str, float]:
     return out
 
 
-def _parse_env_overrides(
+def _parse_dotted_overrides(
     items: list[str], flag: str = "--env", example: str = "randomization.friction=[0.4,1.25]"
 ) -> dict[str, Any]:
     out: dict[str, Any] = {}

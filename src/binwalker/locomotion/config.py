@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import copy
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from pathlib import Path
 from typing import Any
+
+import yaml
 
 from binwalker.locomotion.gait import GaitConfig
 
@@ -213,6 +216,11 @@ def _build(cls: type, data: dict[str, Any]) -> Any:
 
 def from_dict(data: dict[str, Any]) -> LocomotionEnvConfig:
     return _build(LocomotionEnvConfig, data)
+
+
+def read_env_config(path: Path) -> LocomotionEnvConfig:
+    """The env config of a run or policy folder's `config.yaml` (its "env" section)."""
+    return from_dict(yaml.safe_load(path.read_text())["env"])
 
 
 def apply_env_overrides(cfg: LocomotionEnvConfig, overrides: dict[str, Any]) -> LocomotionEnvConfig:

@@ -11,10 +11,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-import yaml
 
 from binwalker.locomotion import gait
-from binwalker.locomotion.config import LocomotionEnvConfig, from_dict
+from binwalker.locomotion.config import LocomotionEnvConfig, read_env_config
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.observation import (
     FrameHistory,
@@ -49,7 +48,7 @@ class LocomotionPolicy:
                 f"no policy in {policy_dir}: expected policy.onnx and config.yaml "
                 "(train with `binwalker train locomotion`, then `binwalker export`)"
             )
-        self.cfg: LocomotionEnvConfig = from_dict(yaml.safe_load(cfg_path.read_text())["env"])
+        self.cfg: LocomotionEnvConfig = read_env_config(cfg_path)
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = num_threads
         opts.inter_op_num_threads = 1

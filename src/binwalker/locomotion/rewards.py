@@ -89,9 +89,14 @@ def vertical_velocity(s: RewardState) -> np.ndarray:
     return -(s.lin_vel_b[:, 2] ** 2)
 
 
+def _pitch_error(s: RewardState) -> np.ndarray:
+    """theta_terrain + theta_des - theta: the pitch target follows the ground plus the command."""
+    return s.terrain_pitch + s.cmd[:, 4] - s.pitch
+
+
 def base_orientation(s: RewardState) -> np.ndarray:
     """-(theta_terrain + theta_des - theta)^2 - roll^2."""
-    return -((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) - s.roll**2
+    return -(_pitch_error(s) ** 2) - s.roll**2
 
 
 def base_height(s: RewardState) -> np.ndarray:
@@ -106,7 +111,7 @@ def base_height_precise(s: RewardState) -> np.ndarray:
 
 def base_pitch_precise(s: RewardState) -> np.ndarray:
     """exp(-(theta_terrain + theta_des - theta)^2 / 0.0025): sharper pitch tracking."""
-    return np.exp(-((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) / 0.0025)
+    return np.exp(-(_pitch_error(s) ** 2) / 0.0025)
 
 
 def base_pitch_tracking(s: RewardState) -> np.ndarray:
@@ -116,7 +121,7 @@ def base_pitch_tracking(s: RewardState) -> np.ndarray:
     0.2 rad), so a policy that has stopped following the pitch command gets no gradient back
     from it; this 0.2 rad kernel still pays 37 % at 0.2 rad. Weight 0 by default.
     """
-    return np.exp(-((s.terrain_pitch + s.cmd[:, 4] - s.pitch) ** 2) / 0.04)
+    return np.exp(-(_pitch_error(s) ** 2) / 0.04)
 
 
 def joint_torques(s: RewardState) -> np.ndarray:

@@ -87,3 +87,44 @@ def test_batched_evaluation_can_take_its_conditions_from_another_policy(tmp_path
     assert same["friction"] == list(shipped["randomization"]["friction"])
     with pytest.raises(FileNotFoundError, match="conditions-of"):
         evaluate_batched(other, robots=2, seconds=0.2, conditions_of=tmp_path)
+
+
+def test_a_run_checkpoint_scores_as_the_policy_exported_from_it(tmp_path: Path) -> None:
+    import shutil
+
+    import torch
+    import yaml
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    from binwalker.locomotion.batch_eval import score_policies
+    from binwalker.locomotion.observation import actor_obs_dim
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+
+    # a run folder whose checkpoint holds the shipped actor, with the shipped run config
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(DEFAULT_POLICY_DIR / "config.yaml", run / "config.yaml")
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    actor_cfg = dict(config["ppo"]["actor"])
+    actor_cfg.pop("class_name")
+    dim = actor_obs_dim(config["env"]["history"])
+    obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
+    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    shipped = torch.jit.load(str(DEFAULT_POLICY_DIR / "policy.pt")).state_dict()
+    actor.load_state_dict({**actor.state_dict(), **shipped})
+    torch.save({"actor_state_dict": actor.state_dict()}, run / "model_7.pt")
+
+    kwargs = dict(robots=2, seconds=0.4, settle_s=0.1, seed=3)
+    folder, ckpt = score_policies([DEFAULT_POLICY_DIR, run / "model_7.pt"], **kwargs)
+    assert ckpt["checkpoint"] == str(run / "model_7.pt") and ckpt["policy_dir"] == str(run)
+    assert "checkpoint" not in folder
+    assert ckpt["falls"] == folder["falls"]
+    for key, value in folder["rmse"].items():
+        assert ckpt["rmse"][key] == pytest.approx(value, abs=1e-4), key
+    # every path is checked before anything runs
+    (tmp_path / "model_1.pt").write_bytes(b"")
+    with pytest.raises(FileNotFoundError, match=r"config\.yaml"):
+        score_policies([DEFAULT_POLICY_DIR, tmp_path / "model_1.pt"], **kwargs)
+    with pytest.raises(FileNotFoundError, match="policy folder"):
+        score_policies([tmp_path], **kwargs)

@@ -6,6 +6,10 @@ the deterministic policy (no exploration or action noise), and a chosen contact 
 physics step. It answers "how does this policy do under contact model X at step dt" with
 hundreds of robot-episodes in a minute, where the deployment evaluation runs one robot.
 
+Run checkpoints (`runs/.../model_<it>.pt`) are scored as they are: each is exported to a
+temporary folder first (`score_policies`), so a training stage can be followed checkpoint by
+checkpoint at the deployment's physics rate, which the training log does not show.
+
 Reported: falls per robot-episode of `seconds`, and tracking RMSE over the robots standing,
 leaving out the first `settle_s` after each command change (as `eval locomotion` does); and,
 over the commands that turn in place (`commands.turn_fraction`), the yaw-rate RMSE and the
@@ -14,7 +18,9 @@ median ratio of measured to commanded yaw rate.
 
 from __future__ import annotations
 
+import tempfile
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -149,3 +155,41 @@ def evaluate_batched(
         "conditions_of": str(conditions_of or policy_dir),
         "wall_time_s": time.perf_counter() - t_wall,
     }
+
+
+def is_run_checkpoint(path: Path) -> bool:
+    """A training checkpoint file (`model_<it>.pt` of a run folder), not a policy folder."""
+    return path.is_file() and path.suffix == ".pt" and path.name != "policy.pt"
+
+
+def score_policies(policies: Sequence[Path], **kwargs: Any) -> list[dict[str, Any]]:
+    """`evaluate_batched` for each of `policies`: policy folders, or run checkpoints, which are
+    exported (with their run's config.yaml) to a temporary folder first and reported under
+    `checkpoint`. Every path is checked before the first one is scored, so a typo in the last
+    one does not cost the runs before it."""
+    from binwalker.locomotion.export import export_policy
+
+    for path in policies:
+        if is_run_checkpoint(path):
+            if not (path.parent / "config.yaml").is_file():
+                raise FileNotFoundError(
+                    f"{path}: a checkpoint is scored with its run's config.yaml, "
+                    f"none in {path.parent}"
+                )
+        elif not (path / "policy.onnx").is_file():
+            raise FileNotFoundError(
+                f"{path}: expected a policy folder (policy.onnx, config.yaml) "
+                "or a run checkpoint (model_<it>.pt)"
+            )
+    results = []
+    for path in policies:
+        if not is_run_checkpoint(path):
+            results.append(evaluate_batched(path, **kwargs))
+            continue
+        with tempfile.TemporaryDirectory(prefix="binwalker-score-") as tmp:
+            export_policy(path, path.parent, Path(tmp))
+            result = evaluate_batched(Path(tmp), **kwargs)
+        result["policy_dir"] = str(path.parent)
+        result["checkpoint"] = str(path)
+        results.append(result)
+    return results

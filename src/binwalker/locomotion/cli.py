@@ -261,7 +261,14 @@ def _register_more(groups: dict[str, Any]) -> None:
         "locomotion-batch",
         help="diagnostic: the policy in the batched training env (many robots, any contact model)",
     )
-    p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=None,
+        metavar="PATH",
+        help="policy folder, or a run checkpoint (runs/.../model_<it>.pt, exported on the fly); "
+        "repeat to score several under the same conditions (default: shipped)",
+    )
     p.add_argument(
         "--conditions-of",
         default=None,
@@ -289,12 +296,13 @@ def _register_more(groups: dict[str, Any]) -> None:
 
 
 def _eval_batch(args: argparse.Namespace) -> int:
-    from binwalker.locomotion.batch_eval import evaluate_batched
+    from binwalker.locomotion.batch_eval import score_policies
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
 
+    policies = [Path(p) for p in args.policy] if args.policy else [DEFAULT_POLICY_DIR]
     try:
-        result = evaluate_batched(
-            Path(args.policy) if args.policy else DEFAULT_POLICY_DIR,
+        results = score_policies(
+            policies,
             contact_cone=args.contact_cone,
             impratio=args.impratio,
             physics_dt=args.physics_dt,
@@ -306,8 +314,15 @@ def _eval_batch(args: argparse.Namespace) -> int:
             friction=args.friction,
             conditions_of=Path(args.conditions_of) if args.conditions_of else None,
         )
-    except (FileNotFoundError, ValueError) as exc:
+    except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"error: {exc}")
         return 2
-    print(json.dumps(result, indent=2) if args.json else result)
+    if args.json:  # one policy: its result; several: {"results": [...]} in the given order
+        out = results[0] if len(results) == 1 else {"results": results}
+        print(json.dumps(out, indent=2))
+        return 0
+    for r in results:
+        rmse = " ".join(f"{k} {v:.3f}" for k, v in r["rmse"].items())
+        name = r.get("checkpoint", r["policy_dir"])
+        print(f"{name}: falls {r['falls']}/{r['robots']}, RMSE {rmse}")
     return 0

@@ -210,10 +210,13 @@ def test_curriculum_rows_are_saved_with_checkpoints_and_restored_on_resume(tmp_p
 def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: Path) -> None:
     import shutil
 
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
     from binwalker.locomotion.export import export_policy
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
     from binwalker.locomotion.train import (
         ADAPTIVE_MIN_LR,
+        CRITIC_WARMUP_LR,
         EXPORT_CHECKPOINT,
         finetune_start_lr,
         latest_checkpoint,
@@ -235,6 +238,12 @@ def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: P
     # PPO takes over from the adaptive schedule's floor, not the config's 1e-3 (no jolt)
     assert state["optimizer_state_dict"]["param_groups"][0]["lr"] == ADAPTIVE_MIN_LR
     assert finetune_start_lr({"schedule": "fixed", "learning_rate": 3e-4}) == 3e-4
+    # a fixed fine-tuning rate: the critic still warms up at its own rate, PPO then runs at 1e-5
+    fixed = tmp_path / "fixed"
+    rate = {"algorithm.schedule": "fixed", "algorithm.learning_rate": 1e-5}
+    train(fixed, 2, init_from=shipped, critic_warmup=1, env_overrides=small, ppo_overrides=rate)
+    logged = EventAccumulator(str(fixed)).Reload().Scalars("Optimizer/learning_rate")
+    assert [e.value for e in logged] == pytest.approx([CRITIC_WARMUP_LR, 1e-5])
     export_policy(ckpt, run, tmp_path / "out")
     assert (tmp_path / "out" / EXPORT_CHECKPOINT).is_file()
     again = tmp_path / "again"  # from an export with its run state: critic and optimizer too

@@ -113,6 +113,9 @@ def init_actor_from_export(runner: Any, folder: Path) -> int:
 
 # rsl-rl's adaptive schedule never goes below this learning rate
 ADAPTIVE_MIN_LR = 1e-5
+# the rate a fresh critic learns at during the warm-up of an imported actor (rsl-rl's default
+# rate), whatever rate and schedule the run's PPO then fine-tunes the actor with
+CRITIC_WARMUP_LR = 1e-3
 
 
 def finetune_start_lr(algorithm: dict[str, Any]) -> float:
@@ -127,6 +130,12 @@ def finetune_start_lr(algorithm: dict[str, Any]) -> float:
     if algorithm.get("schedule") == "adaptive":
         return ADAPTIVE_MIN_LR
     return float(algorithm["learning_rate"])
+
+
+def _set_learning_rate(runner: Any, rate: float) -> None:
+    runner.alg.learning_rate = rate
+    for group in runner.alg.optimizer.param_groups:
+        group["lr"] = rate
 
 
 @contextmanager
@@ -290,11 +299,12 @@ def train(
     previous_handler = signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         if warmup > 0:  # a fresh critic learns the values of the imported actor first
+            # at the critic's rate: a fixed fine-tuning rate of 1e-5 left the critic at value
+            # loss 3.5 where 1e-3 reaches 0.2 (docs/benchmarks.md, fifteenth session)
+            _set_learning_rate(runner, CRITIC_WARMUP_LR)
             with frozen_actor(runner):
                 runner.learn(num_learning_iterations=warmup, init_at_random_ep_len=True)
-            runner.alg.learning_rate = finetune_start_lr(ppo_cfg["algorithm"])
-            for group in runner.alg.optimizer.param_groups:
-                group["lr"] = runner.alg.learning_rate
+            _set_learning_rate(runner, finetune_start_lr(ppo_cfg["algorithm"]))
         runner.learn(
             num_learning_iterations=iterations - warmup,
             init_at_random_ep_len=not resume and warmup == 0,

@@ -156,6 +156,15 @@ def test_ppo_overrides_replace_runner_settings_and_reject_typos() -> None:
         apply_ppo_overrides(base, {"num_steps_per_env": 2.5})
     with pytest.raises(ValueError, match="must be a string"):
         apply_ppo_overrides(base, {"algorithm.schedule": 1})
+    # as typed on the command line: YAML reads 1e-5 (no dot) as a string
+    from binwalker.locomotion.cli import _parse_dotted_overrides
+
+    typed = _parse_dotted_overrides(["algorithm.learning_rate=1e-5", "algorithm.gamma=2E-1"])
+    cfg = apply_ppo_overrides(base, typed)
+    assert cfg["algorithm"]["learning_rate"] == 1e-5 and cfg["algorithm"]["gamma"] == 0.2
+    for bad in ("fast", "nan"):
+        with pytest.raises(ValueError, match="learning_rate' must be a"):
+            apply_ppo_overrides(base, {"algorithm.learning_rate": bad})
 
 
 def test_the_curriculum_tiles_can_be_chosen_by_type() -> None:

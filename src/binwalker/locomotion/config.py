@@ -7,6 +7,7 @@ resolved config of a run (`config.yaml` in the run folder, loaded with `yaml.saf
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
@@ -259,6 +260,13 @@ def _checked_like(name: str, old: Any, value: Any) -> Any:
             raise ValueError(f"{name} must be true or false, got {value!r}")
         return value
     if isinstance(old, (int, float)):
+        if isinstance(value, str):  # YAML 1.1 reads "1e-5" (no dot) as a string
+            try:
+                value = float(value)
+            except ValueError:
+                raise ValueError(f"{name} must be a number, got {value!r}") from None
+            if not math.isfinite(value):
+                raise ValueError(f"{name} must be a finite number, got {value!r}")
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{name} must be a number, got {value!r}")
         if isinstance(old, float):

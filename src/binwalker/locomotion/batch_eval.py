@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from binwalker.locomotion.config import read_env_config
-from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, shipped_policy_available
 
 KEYS = ("vx", "vy", "wz", "height", "pitch")
 ARM_MODES = {"random": 0.0, "rest": 1.0}  # share of robots with the arm at rest
@@ -60,7 +60,7 @@ def evaluate_batched(
     from binwalker.locomotion.env import LocomotionEnv
 
     onnx_path, cfg_path = policy_dir / "policy.onnx", policy_dir / "config.yaml"
-    if not (onnx_path.is_file() and cfg_path.is_file()):
+    if not shipped_policy_available(policy_dir):
         raise FileNotFoundError(f"no policy in {policy_dir}: expected policy.onnx and config.yaml")
     if robots < 1 or seconds <= 0:
         raise ValueError(f"robots must be >= 1 and seconds > 0, got {robots} and {seconds}")
@@ -176,7 +176,7 @@ def score_policies(policies: Sequence[Path], **kwargs: Any) -> list[dict[str, An
                     f"{path}: a checkpoint is scored with its run's config.yaml, "
                     f"none in {path.parent}"
                 )
-        elif not (path / "policy.onnx").is_file():
+        elif not shipped_policy_available(path):  # the check evaluate_batched makes
             raise FileNotFoundError(
                 f"{path}: expected a policy folder (policy.onnx, config.yaml) "
                 "or a run checkpoint (model_<it>.pt)"

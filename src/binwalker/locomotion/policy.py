@@ -27,6 +27,7 @@ DEFAULT_POLICY_DIR = Path(__file__).resolve().parent.parent / "assets" / "locomo
 
 
 def shipped_policy_available(policy_dir: Path = DEFAULT_POLICY_DIR) -> bool:
+    """Whether `policy_dir` (default: the shipped one) holds a policy: policy.onnx + config.yaml."""
     return (policy_dir / "policy.onnx").is_file() and (policy_dir / "config.yaml").is_file()
 
 
@@ -43,7 +44,7 @@ class LocomotionPolicy:
         import onnxruntime as ort
 
         onnx_path, cfg_path = policy_dir / "policy.onnx", policy_dir / "config.yaml"
-        if not onnx_path.is_file() or not cfg_path.is_file():
+        if not shipped_policy_available(policy_dir):
             raise FileNotFoundError(
                 f"no policy in {policy_dir}: expected policy.onnx and config.yaml "
                 "(train with `binwalker train locomotion`, then `binwalker export`)"

@@ -64,6 +64,32 @@ def test_arm_rest_fraction_puts_that_share_near_the_rest_pose() -> None:
         assert lo <= near <= hi, (frac, near)
 
 
+def test_arm_reach_fraction_draws_that_share_among_far_reaching_poses() -> None:
+    import mujoco
+
+    def reaches(frac: float) -> np.ndarray:
+        cfg = _small(make_flat_cfg())
+        cfg.num_envs = 64
+        cfg.randomization.arm_rest_fraction, cfg.randomization.arm_reach_fraction = 0.0, frac
+        env = LocomotionEnv(cfg)
+        d = env._scratch
+        out = []
+        for q in env.q_arm:
+            mujoco.mj_resetData(env.model, d)
+            env.idx.set_standing(env.model, d, z=cfg.nominal_height)
+            d.qpos[env.idx.arm_qpos] = q
+            mujoco.mj_kinematics(env.model, d)
+            out.append(env.arm_reach(d))
+        return np.array(out)
+
+    far = make_flat_cfg().randomization.arm_reach_min_m
+    uniform, reaching, half = reaches(0.0), reaches(1.0), reaches(0.5)
+    assert (reaching >= far).all()
+    assert 5 <= (uniform >= far).sum() <= 30  # about a quarter of the uniform draws
+    assert 25 <= (half >= far).sum() <= 55
+    assert uniform.min() < 0.2 < 0.3 < uniform.max()  # arm_reach measures, not a constant
+
+
 def test_export_onnx_matches_torch(tmp_path: Path) -> None:
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict

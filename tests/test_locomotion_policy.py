@@ -63,6 +63,7 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
     assert r["friction"] == [1.0, 1.0]
     assert r["arm"] == "rest" and r["command_scale"] == 0.5
     assert set(r["turn_in_place"]) == {"samples", "wz_rmse", "rate_ratio_median"}
+    assert evaluate_batched(robots=4, seconds=0.4, settle_s=0.2, arm="reach")["arm"] == "reach"
 
 
 def test_batched_evaluation_can_take_its_conditions_from_another_policy(tmp_path: Path) -> None:

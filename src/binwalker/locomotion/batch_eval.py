@@ -30,7 +30,8 @@ from binwalker.locomotion.config import read_env_config
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, shipped_policy_available
 
 KEYS = ("vx", "vy", "wz", "height", "pitch")
-ARM_MODES = {"random": 0.0, "rest": 1.0}  # share of robots with the arm at rest
+# arm mode -> (share of robots with the arm at rest, share of the others drawn far-reaching)
+ARM_MODES = {"random": (0.0, 0.0), "rest": (1.0, 0.0), "reach": (0.0, 1.0)}
 
 
 def evaluate_batched(
@@ -47,13 +48,15 @@ def evaluate_batched(
     friction: float | None = None,
     conditions_of: Path | None = None,
 ) -> dict[str, Any]:
-    """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation) or "rest"
-    (the pose the mission walks in). `command_scale` shrinks the velocity command ranges (the
-    mission walks at 70 % of them). `friction`: one ground friction for all robots (the
-    deployment scenes use 1.0) instead of the training range. `conditions_of`: a policy folder
-    whose config gives the command ranges and the randomization (friction, masses, pushes, ...)
-    instead of the evaluated policy's own, so that policies trained under different ranges are
-    scored under the same conditions (e.g. a fine-tuned stage against the shipped policy)."""
+    """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation), "rest"
+    (the pose the mission walks in) or "reach" (uniform among the poses whose arm centre of
+    mass is at least `randomization.arm_reach_min_m` from the trunk: where the falls are).
+    `command_scale` shrinks the velocity command ranges (the mission walks at 70 % of them).
+    `friction`: one ground friction for all robots (the deployment scenes use 1.0) instead of
+    the training range. `conditions_of`: a policy folder whose config gives the command ranges
+    and the randomization (friction, masses, pushes, ...) instead of the evaluated policy's
+    own, so that policies trained under different ranges are scored under the same conditions
+    (e.g. a fine-tuned stage against the shipped policy)."""
     import onnxruntime as ort
     import torch
 
@@ -87,7 +90,8 @@ def evaluate_batched(
     cfg.contact_cone, cfg.impratio = contact_cone, impratio
     cfg.physics_dt, cfg.decimation = physics_dt, decimation
     cfg.randomization.action_noise = 0.0
-    cfg.randomization.arm_rest_fraction = ARM_MODES[arm]
+    rnd = cfg.randomization
+    rnd.arm_rest_fraction, rnd.arm_reach_fraction = ARM_MODES[arm]
     if friction is not None:
         cfg.randomization.friction = (friction, friction)
     cm = cfg.commands

@@ -283,7 +283,11 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
-        "--arm", choices=("random", "rest"), default="random", help="arm pose of every robot"
+        "--arm",
+        choices=("random", "rest", "reach"),
+        default="random",
+        help="arm pose of every robot: uniform inside the limits, at rest, or uniform among the"
+        " far-reaching poses (arm centre of mass >= randomization.arm_reach_min_m from the trunk)",
     )
     p.add_argument(
         "--command-scale", type=float, default=1.0, help="shrink the velocity command ranges"

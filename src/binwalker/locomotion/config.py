@@ -93,6 +93,11 @@ class Randomization:
     # Share of resets with the arm at its rest pose (plus +-0.1 rad): the pose the mission walks
     # in. The rest are drawn uniformly inside the joint limits.
     arm_rest_fraction: float = 0.25
+    # Share of the uniform draws kept only if the arm's centre of mass lies at least
+    # arm_reach_min_m from the trunk origin in the horizontal plane: the far-reaching poses
+    # behind the flat-ground falls (docs/benchmarks.md, sixteenth session). 0 keeps uniform draws.
+    arm_reach_fraction: float = 0.0
+    arm_reach_min_m: float = 0.35
 
 
 @dataclass

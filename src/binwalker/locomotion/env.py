@@ -91,6 +91,9 @@ class LocomotionEnv(VecEnv):
         self.state = np.tile(template, (self.num_envs, 1))
         self.ctrl = np.tile(d.ctrl.copy(), (self.num_envs, 1))
         self._scratch = mujoco.MjData(self.model)
+        self._arm_first_body = mujoco.mj_name2id(
+            self.model, mujoco.mjtObj.mjOBJ_BODY, C.ARM_BODY_NAMES[1]
+        )
         self._out_state = np.zeros((self.num_envs, cfg.decimation, self.nstate))
         self._out_sens = np.zeros((self.num_envs, cfg.decimation, self.model.nsensordata))
 
@@ -132,9 +135,13 @@ class LocomotionEnv(VecEnv):
     def _sample_arm(self, count: int) -> np.ndarray:
         """Arm poses: a share `arm_rest_fraction` near the rest pose (+-0.1 rad), the rest drawn
         uniformly inside the joint limits, rejecting poses that put a link within 8 cm of the
-        ground under a standing robot."""
+        ground under a standing robot. A share `arm_reach_fraction` of those draws also rejects
+        poses whose arm centre of mass is nearer than `arm_reach_min_m` to the trunk origin
+        (horizontally)."""
+        rnd = self.cfg.randomization
         out = np.zeros((count, 6))
-        rest = self.rng.random(count) < self.cfg.randomization.arm_rest_fraction
+        rest = self.rng.random(count) < rnd.arm_rest_fraction
+        reach = self.rng.random(count) < rnd.arm_reach_fraction
         d = self._scratch
         mujoco.mj_resetData(self.model, d)
         self.idx.set_standing(self.model, d, z=self.cfg.nominal_height)
@@ -148,15 +155,24 @@ class LocomotionEnv(VecEnv):
                 noise = self.rng.uniform(-0.1, 0.1, 6)
                 out[k] = np.clip(C.ARM_REST_Q + noise, C.ARM_Q_LOWER, C.ARM_Q_UPPER)
                 continue
-            for _ in range(50):
+            for _ in range(400 if reach[k] else 50):
                 q = self.rng.uniform(C.ARM_Q_LOWER, C.ARM_Q_UPPER)
                 d.qpos[self.idx.arm_qpos] = q
                 mujoco.mj_kinematics(self.model, d)
                 low = min(d.xpos[arm_bodies, 2].min(), d.site_xpos[tool, 2])
-                if low > 0.08 + 0.15:  # 0.15 m margin for crouching and pitching
+                if low <= 0.08 + 0.15:  # 0.15 m margin for crouching and pitching
+                    continue
+                if not reach[k] or self.arm_reach(d) >= rnd.arm_reach_min_m:
                     break
             out[k] = q
         return out
+
+    def arm_reach(self, d: mujoco.MjData) -> float:
+        """Horizontal distance [m] from the trunk origin to the arm's centre of mass (the arm
+        from its first moving link to the gripper), for the kinematics already in `d`."""
+        mujoco.mj_comPos(self.model, d)
+        com = d.subtree_com[self._arm_first_body]
+        return float(np.hypot(*(com[:2] - d.qpos[self.idx.base_qpos[:2]])))
 
     def _sample_commands(self, ids: np.ndarray) -> None:
         c = self.cfg.commands

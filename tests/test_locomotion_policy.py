@@ -63,7 +63,24 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
     assert r["friction"] == [1.0, 1.0]
     assert r["arm"] == "rest" and r["command_scale"] == 0.5
     assert set(r["turn_in_place"]) == {"samples", "wz_rmse", "rate_ratio_median"}
+    assert set(r["rmse_clear_of_falls"]) == set(r["rmse"]) and r["fall_lead_s"] == 1.0
     assert evaluate_batched(robots=4, seconds=0.4, settle_s=0.2, arm="reach")["arm"] == "reach"
+
+
+def test_tracking_clear_of_falls_leaves_out_the_steps_before_a_fall() -> None:
+    from binwalker.locomotion.batch_eval import ClearOfFalls
+
+    clear = ClearOfFalls(lead=3, robots=2)
+    for step in range(10):
+        tipping = 6 <= step <= 8  # robot 0 tips over from step 6 and falls at step 8
+        errors = np.array([[1.0 if tipping else 0.1, 0.2]])  # one channel, two robots
+        fell = np.array([step == 8, False])
+        clear.add(errors, ok=~fell, fell=fell)
+    # robot 0 keeps steps 0-5 and 9 (0.1 each), robot 1 all ten steps (0.2)
+    expected = np.sqrt((7 * 0.1**2 + 10 * 0.2**2) / 17)
+    assert clear.rmse() == pytest.approx([expected])
+    with pytest.raises(ValueError, match="lead"):
+        ClearOfFalls(lead=0, robots=2)
 
 
 def test_batched_evaluation_can_take_its_conditions_from_another_policy(tmp_path: Path) -> None:

@@ -13,7 +13,10 @@ checkpoint at the deployment's physics rate, which the training log does not sho
 Reported: falls per robot-episode of `seconds`, and tracking RMSE over the robots standing,
 leaving out the first `settle_s` after each command change (as `eval locomotion` does); and,
 over the commands that turn in place (`commands.turn_fraction`), the yaw-rate RMSE and the
-median ratio of measured to commanded yaw rate.
+median ratio of measured to commanded yaw rate. A fall drags the tracking RMSE up through the
+second before it (the robot tipping over), so `rmse_clear_of_falls` also leaves out each
+robot's last `fall_lead_s` before a fall: the tracking of the robots that stay up, which the
+fall count does not already contain.
 """
 
 from __future__ import annotations
@@ -47,6 +50,7 @@ def evaluate_batched(
     command_scale: float = 1.0,
     friction: float | None = None,
     conditions_of: Path | None = None,
+    fall_lead_s: float = 1.0,
 ) -> dict[str, Any]:
     """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation), "rest"
     (the pose the mission walks in) or "reach" (uniform among the poses whose arm centre of
@@ -69,6 +73,8 @@ def evaluate_batched(
         raise ValueError(f"robots must be >= 1 and seconds > 0, got {robots} and {seconds}")
     if arm not in ARM_MODES:
         raise ValueError(f"arm must be one of {sorted(ARM_MODES)}, got {arm!r}")
+    if not fall_lead_s > 0:
+        raise ValueError(f"fall_lead_s must be > 0 s, got {fall_lead_s}")
     if not 0 < command_scale <= 1:
         raise ValueError(f"command_scale must be in (0, 1], got {command_scale}")
     if friction is not None and not friction > 0:
@@ -104,6 +110,7 @@ def evaluate_batched(
     since = np.zeros(robots)
     prev_cmd = env.cmd.copy()
     errs: dict[str, list[np.ndarray]] = {k: [] for k in KEYS}
+    clear = ClearOfFalls(max(1, int(round(fall_lead_s / control_dt))), robots)
     turn_err: list[np.ndarray] = []  # wz error while turning in place (vx = vy = 0)
     turn_rate: list[np.ndarray] = []  # measured / commanded yaw rate, same samples
     for _ in range(n_steps):
@@ -127,11 +134,13 @@ def evaluate_batched(
         }
         for k in KEYS:
             errs[k].append(e[k][ok])
+        clear.add(np.stack([e[k] for k in KEYS]), ok, info.fell)
         turning = ok & (c[:, 0] == 0) & (c[:, 1] == 0) & (c[:, 2] != 0)
         turn_err.append(e["wz"][turning])
         turn_rate.append(info.ang_vel_b[turning, 2] / c[turning, 2])
         since[done.numpy().astype(bool)] = 0.0
     rmse = {k: float(np.sqrt(np.mean(np.concatenate(v) ** 2))) for k, v in errs.items()}
+    rmse_clear = dict(zip(KEYS, clear.rmse(), strict=True))
     te, tr = np.concatenate(turn_err), np.concatenate(turn_rate)
     turn = {
         "samples": int(te.size),
@@ -144,6 +153,8 @@ def evaluate_batched(
         "falls": int(falls.sum()),
         "falls_per_robot_episode": float(falls.sum() / robots),
         "rmse": rmse,
+        "rmse_clear_of_falls": rmse_clear,
+        "fall_lead_s": clear.lead * control_dt,
         "turn_in_place": turn,
         "turn_fraction": cfg.commands.turn_fraction,
         "contact_model": f"{contact_cone}, impratio {impratio:g}",
@@ -159,6 +170,43 @@ def evaluate_batched(
         "conditions_of": str(conditions_of or policy_dir),
         "wall_time_s": time.perf_counter() - t_wall,
     }
+
+
+class ClearOfFalls:
+    """Tracking errors with each robot's last `lead` steps before a fall left out.
+
+    A step's errors wait `lead` steps before they count; a fall voids the waiting errors of
+    that robot, so the samples of a robot tipping over do not enter the RMSE."""
+
+    def __init__(self, lead: int, robots: int) -> None:
+        if lead < 1:
+            raise ValueError(f"lead must be >= 1 step, got {lead}")
+        self.lead = lead
+        self._step = 0
+        self._waiting: np.ndarray | None = None  # (lead, channels, robots)
+        self._ok = np.zeros((lead, robots), dtype=bool)
+        self._kept: list[np.ndarray] = []
+
+    def add(self, errors: np.ndarray, ok: np.ndarray, fell: np.ndarray) -> None:
+        """errors (channels, robots) of one step; `ok`: the samples to count (settled, up);
+        `fell`: the robots that fell at this step."""
+        if self._waiting is None:
+            self._waiting = np.zeros((self.lead, *errors.shape))
+        slot = self._step % self.lead
+        self._kept.append(self._waiting[slot][:, self._ok[slot]])  # `lead` steps old
+        self._waiting[slot], self._ok[slot] = errors, ok
+        self._ok[:, fell] = False
+        self._step += 1
+
+    def rmse(self) -> list[float | None]:
+        """Per channel, over the kept samples and those still waiting (None if there are none)."""
+        if self._waiting is None:
+            return []
+        rest = [self._waiting[j][:, self._ok[j]] for j in range(self.lead)]
+        kept = np.concatenate(self._kept + rest, axis=1)
+        if not kept.shape[1]:
+            return [None] * len(kept)
+        return [float(v) for v in np.sqrt(np.mean(kept**2, axis=1))]
 
 
 def is_run_checkpoint(path: Path) -> bool:

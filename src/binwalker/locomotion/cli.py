@@ -327,6 +327,13 @@ def _eval_batch(args: argparse.Namespace) -> int:
         return 0
     for r in results:
         rmse = " ".join(f"{k} {v:.3f}" for k, v in r["rmse"].items())
+        clear = " ".join(
+            f"{k} {v:.3f}" if v is not None else f"{k} -"
+            for k, v in r["rmse_clear_of_falls"].items()
+        )
         name = r.get("checkpoint", r["policy_dir"])
-        print(f"{name}: falls {r['falls']}/{r['robots']}, RMSE {rmse}")
+        print(
+            f"{name}: falls {r['falls']}/{r['robots']}, RMSE {rmse}; "
+            f"clear of falls ({r['fall_lead_s']:g} s before each left out) {clear}"
+        )
     return 0

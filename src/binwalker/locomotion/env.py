@@ -141,7 +141,9 @@ class LocomotionEnv(VecEnv):
         rnd = self.cfg.randomization
         out = np.zeros((count, 6))
         rest = self.rng.random(count) < rnd.arm_rest_fraction
-        reach = self.rng.random(count) < rnd.arm_reach_fraction
+        reach = np.zeros(count, dtype=bool)
+        if rnd.arm_reach_fraction > 0:  # drawn only then: the default keeps the random stream
+            reach = self.rng.random(count) < rnd.arm_reach_fraction
         d = self._scratch
         mujoco.mj_resetData(self.model, d)
         self.idx.set_standing(self.model, d, z=self.cfg.nominal_height)

@@ -54,7 +54,7 @@ def evaluate_batched(
 ) -> dict[str, Any]:
     """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation), "rest"
     (the pose the mission walks in) or "reach" (uniform among the poses whose arm centre of
-    mass is at least `randomization.arm_reach_min_m` from the trunk: where the falls are).
+    mass is at least `randomization.arm_reach_min_m` from the trunk, the top quarter).
     `command_scale` shrinks the velocity command ranges (the mission walks at 70 % of them).
     `friction`: one ground friction for all robots (the deployment scenes use 1.0) instead of
     the training range. `conditions_of`: a policy folder whose config gives the command ranges

@@ -94,8 +94,9 @@ class Randomization:
     # in. The rest are drawn uniformly inside the joint limits.
     arm_rest_fraction: float = 0.25
     # Share of the uniform draws kept only if the arm's centre of mass lies at least
-    # arm_reach_min_m from the trunk origin in the horizontal plane: the far-reaching poses
-    # behind the flat-ground falls (docs/benchmarks.md, sixteenth session). 0 keeps uniform draws.
+    # arm_reach_min_m from the trunk origin in the horizontal plane: the far-reaching poses, to
+    # train or score a policy on them. 0 keeps uniform draws. (They do not raise the shipped
+    # policy's fall rate: docs/benchmarks.md, Locomotion, sixteenth session.)
     arm_reach_fraction: float = 0.0
     arm_reach_min_m: float = 0.35
 

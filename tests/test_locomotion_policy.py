@@ -70,7 +70,7 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
 def test_tracking_clear_of_falls_leaves_out_the_steps_before_a_fall() -> None:
     from binwalker.locomotion.batch_eval import ClearOfFalls
 
-    clear = ClearOfFalls(lead=3, robots=2)
+    clear = ClearOfFalls(lead=3, channels=1, robots=2)
     for step in range(10):
         tipping = 6 <= step <= 8  # robot 0 tips over from step 6 and falls at step 8
         errors = np.array([[1.0 if tipping else 0.1, 0.2]])  # one channel, two robots
@@ -80,7 +80,7 @@ def test_tracking_clear_of_falls_leaves_out_the_steps_before_a_fall() -> None:
     expected = np.sqrt((7 * 0.1**2 + 10 * 0.2**2) / 17)
     assert clear.rmse() == pytest.approx([expected])
     with pytest.raises(ValueError, match="lead"):
-        ClearOfFalls(lead=0, robots=2)
+        ClearOfFalls(lead=0, channels=1, robots=2)
 
 
 def test_batched_evaluation_can_take_its_conditions_from_another_policy(tmp_path: Path) -> None:

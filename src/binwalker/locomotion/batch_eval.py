@@ -95,11 +95,11 @@ def evaluate_batched(
     cfg.num_envs, cfg.seed = robots, seed
     cfg.contact_cone, cfg.impratio = contact_cone, impratio
     cfg.physics_dt, cfg.decimation = physics_dt, decimation
-    cfg.randomization.action_noise = 0.0
     rnd = cfg.randomization
+    rnd.action_noise = 0.0
     rnd.arm_rest_fraction, rnd.arm_reach_fraction = ARM_MODES[arm]
     if friction is not None:
-        cfg.randomization.friction = (friction, friction)
+        rnd.friction = (friction, friction)
     cm = cfg.commands
     cm.vx, cm.vy, cm.wz = (tuple(command_scale * v for v in r) for r in (cm.vx, cm.vy, cm.wz))
     env = LocomotionEnv(cfg)
@@ -110,7 +110,7 @@ def evaluate_batched(
     since = np.zeros(robots)
     prev_cmd = env.cmd.copy()
     errs: dict[str, list[np.ndarray]] = {k: [] for k in KEYS}
-    clear = ClearOfFalls(max(1, int(round(fall_lead_s / control_dt))), robots)
+    clear = ClearOfFalls(max(1, int(round(fall_lead_s / control_dt))), len(KEYS), robots)
     turn_err: list[np.ndarray] = []  # wz error while turning in place (vx = vy = 0)
     turn_rate: list[np.ndarray] = []  # measured / commanded yaw rate, same samples
     for _ in range(n_steps):
@@ -178,20 +178,18 @@ class ClearOfFalls:
     A step's errors wait `lead` steps before they count; a fall voids the waiting errors of
     that robot, so the samples of a robot tipping over do not enter the RMSE."""
 
-    def __init__(self, lead: int, robots: int) -> None:
+    def __init__(self, lead: int, channels: int, robots: int) -> None:
         if lead < 1:
             raise ValueError(f"lead must be >= 1 step, got {lead}")
         self.lead = lead
         self._step = 0
-        self._waiting: np.ndarray | None = None  # (lead, channels, robots)
+        self._waiting = np.zeros((lead, channels, robots))
         self._ok = np.zeros((lead, robots), dtype=bool)
         self._kept: list[np.ndarray] = []
 
     def add(self, errors: np.ndarray, ok: np.ndarray, fell: np.ndarray) -> None:
         """errors (channels, robots) of one step; `ok`: the samples to count (settled, up);
         `fell`: the robots that fell at this step."""
-        if self._waiting is None:
-            self._waiting = np.zeros((self.lead, *errors.shape))
         slot = self._step % self.lead
         self._kept.append(self._waiting[slot][:, self._ok[slot]])  # `lead` steps old
         self._waiting[slot], self._ok[slot] = errors, ok
@@ -200,8 +198,6 @@ class ClearOfFalls:
 
     def rmse(self) -> list[float | None]:
         """Per channel, over the kept samples and those still waiting (None if there are none)."""
-        if self._waiting is None:
-            return []
         rest = [self._waiting[j][:, self._ok[j]] for j in range(self.lead)]
         kept = np.concatenate(self._kept + rest, axis=1)
         if not kept.shape[1]:

@@ -68,25 +68,31 @@ def test_measurement_reports_the_same_mechanism() -> None:
     assert m["bottle_inside_while_shaken_4s_pm0p1m"] and m["bottle_out_after_opening"]
 
 
-def test_the_cabinet_door_never_collides_with_the_legs() -> None:
+@pytest.mark.parametrize("part", ["cabinet_door_body", "cabinet_basket_body"])
+def test_the_cabinet_mechanism_never_collides_with_the_legs(part: str) -> None:
     """The rear-right hip used to rub the door plate in right turns (the policy then turned
-    right at a tenth of the commanded rate): the door clears the hips and thighs."""
+    right at a tenth of the commanded rate), and the basket floor, which turns inside the outer
+    body where no leg can reach, stopped both rear hips at 0.24 rad of abduction (the robot then
+    rolled over): door and basket clear the hips and thighs over the hips' whole range."""
     from binwalker.robot.assembly import RobotConfig, build_robot_spec
 
     m = build_robot_spec(RobotConfig(visual_meshes=False)).compile()
     d = mujoco.MjData(m)
-    door = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "cabinet_door_body")
+    body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, part)
     legs = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in C.HIP_BODY_NAMES}
     legs |= {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in C.THIGH_BODY_NAMES}
-    hip = m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "RR_hip_joint")]
-    lo, hi = m.jnt_range[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "RR_hip_joint")]
-    for q in np.linspace(lo, hi, 9):
-        d.qpos[:] = m.qpos0
-        d.qpos[hip] = q
-        mujoco.mj_forward(m, d)
-        for i in range(d.ncon):
-            pair = {int(m.geom_bodyid[d.contact[i].geom1]), int(m.geom_bodyid[d.contact[i].geom2])}
-            assert not (door in pair and pair & legs), f"door touches a leg at RR hip {q:.2f}"
+    for joint in ("RR_hip_joint", "RL_hip_joint"):
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, joint)
+        for q in np.linspace(*m.jnt_range[jid], 25):
+            d.qpos[:] = m.qpos0
+            d.qpos[m.jnt_qposadr[jid]] = q
+            mujoco.mj_forward(m, d)
+            for i in range(d.ncon):
+                c = d.contact[i]
+                pair = {int(m.geom_bodyid[c.geom1]), int(m.geom_bodyid[c.geom2])}
+                assert not (body in pair and pair & legs), (
+                    f"{part} touches a leg at {joint} {q:.2f}"
+                )
     sigs = set(int(s) for s in m.exclude_signature)
     for b in legs:
-        assert ((min(door, b) << 16) + max(door, b)) in sigs
+        assert ((min(body, b) << 16) + max(body, b)) in sigs

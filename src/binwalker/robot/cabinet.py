@@ -180,7 +180,12 @@ def add_cabinet(spec: mujoco.MjSpec, trunk: mujoco.MjsBody) -> mujoco.MjsBody:
     # them. Modelled as touching, the rear-right hip rubbed the door plate in every step of a
     # right turn (contact in ~2 of 3 physics steps) and the policy turned right at 0.03 rad/s
     # for 0.35 commanded (0.10 without the contact, as it turns left).
+    # The basket turns inside the rigid outer body, so no leg can reach it; but the outer body is
+    # welded to the trunk (its contacts with the hips are filtered as parent-child) and the
+    # basket is not. Modelled as touching, the basket floor stopped the rear hips at 0.24 rad
+    # of abduction (the training model lets them reach 0.65), in 30 % of the deployment steps.
     if spec.body(C.HIP_BODY_NAMES[0]) is not None:
         for leg_body in (*C.HIP_BODY_NAMES, *C.THIGH_BODY_NAMES):
             spec.add_exclude(bodyname1="cabinet_door_body", bodyname2=leg_body)
+            spec.add_exclude(bodyname1="cabinet_basket_body", bodyname2=leg_body)
     return cab

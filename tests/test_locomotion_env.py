@@ -90,6 +90,22 @@ def test_arm_reach_fraction_draws_that_share_among_far_reaching_poses() -> None:
     assert uniform.min() < 0.2 < 0.3 < uniform.max()  # arm_reach measures, not a constant
 
 
+def test_push_speed_kicks_at_that_speed_in_every_direction() -> None:
+    env = LocomotionEnv(_small(make_flat_cfg()))
+    per_axis = np.hypot(*env._push_kicks(4000).T)
+    assert per_axis.max() <= 0.5 * np.sqrt(2) + 1e-9
+    assert 0.7 < (per_axis < 0.5).mean() < 0.86  # the per-axis draw: pi / 4 inside the circle
+    env.cfg.randomization.push_speed = (0.4, 0.8)
+    kicks = env._push_kicks(4000)
+    speed = np.hypot(*kicks.T)
+    assert speed.min() >= 0.4 - 1e-9 and speed.max() <= 0.8 + 1e-9
+    assert abs(speed.mean() - 0.6) < 0.02
+    quadrants = np.histogram(np.arctan2(kicks[:, 1], kicks[:, 0]), bins=4, range=(-np.pi, np.pi))
+    assert (quadrants[0] > 850).all()  # no preferred direction
+    with pytest.raises(ValueError, match="push_speed"):
+        apply_env_overrides(make_flat_cfg(), {"randomization.push_speed": [0.8, 0.4]})
+
+
 def test_export_onnx_matches_torch(tmp_path: Path) -> None:
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict

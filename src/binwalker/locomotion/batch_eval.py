@@ -164,8 +164,7 @@ def evaluate_batched(
         "arm": arm,
         "command_scale": command_scale,
         "friction": list(cfg.randomization.friction),
-        "pushes": f"+-{cfg.randomization.push_velocity} m/s every "
-        f"{cfg.randomization.push_interval_s[0]:g}-{cfg.randomization.push_interval_s[1]:g} s",
+        "pushes": _push_text(cfg.randomization),
         "policy_dir": str(policy_dir),
         "conditions_of": str(conditions_of or policy_dir),
         "wall_time_s": time.perf_counter() - t_wall,
@@ -241,3 +240,9 @@ def score_policies(policies: Sequence[Path], **kwargs: Any) -> list[dict[str, An
         result["checkpoint"] = str(path)
         results.append(result)
     return results
+
+
+def _push_text(rnd: Any) -> str:
+    lo, hi = rnd.push_speed
+    size = f"{lo:g}-{hi:g} m/s any direction" if hi > 0 else f"+-{rnd.push_velocity:g} m/s per axis"
+    return f"{size}, every {rnd.push_interval_s[0]:g}-{rnd.push_interval_s[1]:g} s"

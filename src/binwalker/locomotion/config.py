@@ -87,6 +87,10 @@ class Randomization:
     kd_delta: float = 0.5  # [N m s / rad]
     push_interval_s: tuple[float, float] = (10.0, 15.0)
     push_velocity: float = 0.5  # [m/s], per axis in the horizontal plane
+    # [m/s] when the upper bound is > 0: push speeds uniform in this range, in a uniform
+    # direction, instead of the per-axis draw (most of which is below push_velocity); e.g. a
+    # push-recovery stage: --env "randomization.push_speed=[0.4,0.8]"
+    push_speed: tuple[float, float] = (0.0, 0.0)
     obs_noise: float = 1.0  # scale of the per-channel noise below (0 disables)
     action_noise: float = 0.05
     num_model_variants: int = 32
@@ -99,6 +103,13 @@ class Randomization:
     # policy's fall rate: docs/benchmarks.md, Locomotion, sixteenth session.)
     arm_reach_fraction: float = 0.0
     arm_reach_min_m: float = 0.35
+
+    def __post_init__(self) -> None:
+        lo, hi = self.push_speed
+        if not 0.0 <= lo <= hi:
+            raise ValueError(
+                f"randomization.push_speed must be [lo, hi] with 0 <= lo <= hi, got {[lo, hi]}"
+            )
 
 
 @dataclass

@@ -445,10 +445,8 @@ class LocomotionEnv(VecEnv):
         self._sample_commands(resample)
         self.push_timer -= self.dt
         push = np.nonzero(self.push_timer <= 0)[0]
-        if len(push) and rnd.push_velocity > 0:
-            self.state[push, self.qvel_adr : self.qvel_adr + 2] += self.rng.uniform(
-                -rnd.push_velocity, rnd.push_velocity, (len(push), 2)
-            )
+        if len(push) and (rnd.push_velocity > 0 or rnd.push_speed[1] > 0):
+            self.state[push, self.qvel_adr : self.qvel_adr + 2] += self._push_kicks(len(push))
             self.push_timer[push] = self.rng.uniform(*rnd.push_interval_s, len(push))
 
         log: dict[str, float] = {}
@@ -471,6 +469,17 @@ class LocomotionEnv(VecEnv):
         self._obs = self._make_obs(frame, contact)
         extras = {"time_outs": torch.from_numpy(timeout & ~fell), "log": log}
         return (self._obs, torch.from_numpy(reward), torch.from_numpy(done), extras)
+
+    def _push_kicks(self, k: int) -> np.ndarray:
+        """k horizontal velocity kicks [m/s]: each axis uniform within +-push_velocity, or, when
+        `push_speed` is set, a speed uniform in that range in a uniform direction (the deployment
+        evaluation pushes at one speed in a random direction)."""
+        rnd = self.cfg.randomization
+        if rnd.push_speed[1] > 0:
+            speed = self.rng.uniform(*rnd.push_speed, k)
+            ang = self.rng.uniform(-np.pi, np.pi, k)
+            return np.stack([speed * np.cos(ang), speed * np.sin(ang)], axis=1)
+        return self.rng.uniform(-rnd.push_velocity, rnd.push_velocity, (k, 2))
 
     def _update_levels(self, ids: np.ndarray, fell: np.ndarray) -> None:
         assert self.terrain is not None

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from binwalker.locomotion.config import read_env_config
+from binwalker.locomotion.config import Randomization, read_env_config
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, shipped_policy_available
 
 KEYS = ("vx", "vy", "wz", "height", "pitch")
@@ -242,7 +242,7 @@ def score_policies(policies: Sequence[Path], **kwargs: Any) -> list[dict[str, An
     return results
 
 
-def _push_text(rnd: Any) -> str:
+def _push_text(rnd: Randomization) -> str:
     lo, hi = rnd.push_speed
     size = f"{lo:g}-{hi:g} m/s any direction" if hi > 0 else f"+-{rnd.push_velocity:g} m/s per axis"
     return f"{size}, every {rnd.push_interval_s[0]:g}-{rnd.push_interval_s[1]:g} s"

@@ -90,6 +90,27 @@ def test_arm_reach_fraction_draws_that_share_among_far_reaching_poses() -> None:
     assert uniform.min() < 0.2 < 0.3 < uniform.max()  # arm_reach measures, not a constant
 
 
+def test_arm_clear_of_robot_draws_only_poses_that_do_not_touch_the_robot() -> None:
+    from binwalker.locomotion.env import ArmClearance
+    from binwalker.robot import constants as C
+
+    check = ArmClearance()
+    assert not check.touches_robot(C.ARM_REST_Q)  # the rest pose folds clear of the cabinet
+    assert not check.touches_robot(np.array([0.0, 2.5, -0.5, 0.0, 0.0, 0.0]))  # reaching forward
+    assert check.touches_robot(np.array([2.6, 2.5, -0.5, 0.0, 0.0, 0.0]))  # back, onto the cabinet
+
+    def touching(clear: bool) -> int:
+        cfg = _small(make_flat_cfg())
+        cfg.num_envs = 64
+        cfg.randomization.arm_rest_fraction = 0.0
+        cfg.randomization.arm_clear_of_robot = clear
+        env = LocomotionEnv(cfg)
+        return sum(check.touches_robot(q) for q in env.q_arm)
+
+    assert 12 <= touching(False) <= 40  # about two fifths of the uniform draws
+    assert touching(True) == 0
+
+
 def test_push_speed_kicks_at_that_speed_in_every_direction() -> None:
     env = LocomotionEnv(_small(make_flat_cfg()))
     per_axis = np.hypot(*env._push_kicks(4000).T)

@@ -33,8 +33,14 @@ from binwalker.locomotion.config import Randomization, read_env_config
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, shipped_policy_available
 
 KEYS = ("vx", "vy", "wz", "height", "pitch")
-# arm mode -> (share of robots with the arm at rest, share of the others drawn far-reaching)
-ARM_MODES = {"random": (0.0, 0.0), "rest": (1.0, 0.0), "reach": (0.0, 1.0)}
+# arm mode -> (share of robots with the arm at rest, share of the others drawn far-reaching,
+# whether the draws must clear the robot itself)
+ARM_MODES = {
+    "random": (0.0, 0.0, False),
+    "rest": (1.0, 0.0, False),
+    "reach": (0.0, 1.0, False),
+    "clear": (0.0, 0.0, True),
+}
 
 
 def evaluate_batched(
@@ -54,7 +60,9 @@ def evaluate_batched(
 ) -> dict[str, Any]:
     """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation), "rest"
     (the pose the mission walks in) or "reach" (uniform among the poses whose arm centre of
-    mass is at least `randomization.arm_reach_min_m` from the trunk, the top quarter).
+    mass is at least `randomization.arm_reach_min_m` from the trunk, the top quarter) or
+    "clear" (uniform among the poses that do not touch the robot itself: the deployment
+    evaluation's draw).
     `command_scale` shrinks the velocity command ranges (the mission walks at 70 % of them).
     `friction`: one ground friction for all robots (the deployment scenes use 1.0) instead of
     the training range. `conditions_of`: a policy folder whose config gives the command ranges
@@ -97,7 +105,7 @@ def evaluate_batched(
     cfg.physics_dt, cfg.decimation = physics_dt, decimation
     rnd = cfg.randomization
     rnd.action_noise = 0.0
-    rnd.arm_rest_fraction, rnd.arm_reach_fraction = ARM_MODES[arm]
+    rnd.arm_rest_fraction, rnd.arm_reach_fraction, rnd.arm_clear_of_robot = ARM_MODES[arm]
     if friction is not None:
         rnd.friction = (friction, friction)
     cm = cfg.commands

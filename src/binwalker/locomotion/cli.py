@@ -284,10 +284,11 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--arm",
-        choices=("random", "rest", "reach"),
+        choices=("random", "rest", "reach", "clear"),
         default="random",
-        help="arm pose of every robot: uniform inside the limits, at rest, or uniform among the"
-        " far-reaching poses (arm centre of mass >= randomization.arm_reach_min_m from the trunk)",
+        help="arm pose of every robot: uniform inside the limits, at rest, uniform among the"
+        " far-reaching poses (arm centre of mass >= randomization.arm_reach_min_m from the"
+        " trunk), or uniform among the poses clear of the robot itself (the deployment draw)",
     )
     p.add_argument(
         "--command-scale", type=float, default=1.0, help="shrink the velocity command ranges"

@@ -102,6 +102,11 @@ class Randomization:
     # train or score a policy on them. 0 keeps uniform draws. (They do not raise the shipped
     # policy's fall rate: docs/benchmarks.md, Locomotion, sixteenth session.)
     arm_reach_fraction: float = 0.0
+    # Reject uniform draws whose arm touches the robot itself (trunk, cabinet, legs, its own
+    # links), as the deployed arm cannot pass through them. The training model's arm does not
+    # collide with the robot, so without this two fifths of the uniform draws fold the arm
+    # into the trunk or cabinet, poses the deployment evaluation never draws (it rejects them).
+    arm_clear_of_robot: bool = False
     arm_reach_min_m: float = 0.35
 
     def __post_init__(self) -> None:

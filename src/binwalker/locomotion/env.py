@@ -37,6 +37,7 @@ from binwalker.locomotion.observation import (
 from binwalker.locomotion.rewards import RewardState, compute_rewards
 from binwalker.locomotion.terrain_grid import TerrainGrid
 from binwalker.robot import constants as C
+from binwalker.robot.assembly import RobotConfig, build_robot_spec
 from binwalker.robot.index import RobotIndex
 from binwalker.robot.stand import FOOT_RADIUS, nominal_feet_base
 
@@ -94,6 +95,7 @@ class LocomotionEnv(VecEnv):
         self._arm_first_body = mujoco.mj_name2id(
             self.model, mujoco.mjtObj.mjOBJ_BODY, C.ARM_BODY_NAMES[1]
         )
+        self._clearance = ArmClearance() if cfg.randomization.arm_clear_of_robot else None
         self._out_state = np.zeros((self.num_envs, cfg.decimation, self.nstate))
         self._out_sens = np.zeros((self.num_envs, cfg.decimation, self.model.nsensordata))
 
@@ -135,9 +137,9 @@ class LocomotionEnv(VecEnv):
     def _sample_arm(self, count: int) -> np.ndarray:
         """Arm poses: a share `arm_rest_fraction` near the rest pose (+-0.1 rad), the rest drawn
         uniformly inside the joint limits, rejecting poses that put a link within 8 cm of the
-        ground under a standing robot. A share `arm_reach_fraction` of those draws also rejects
-        poses whose arm centre of mass is nearer than `arm_reach_min_m` to the trunk origin
-        (horizontally)."""
+        ground under a standing robot, and, with `arm_clear_of_robot`, poses that touch the
+        robot itself. A share `arm_reach_fraction` of those draws also rejects poses whose arm
+        centre of mass is nearer than `arm_reach_min_m` to the trunk origin (horizontally)."""
         rnd = self.cfg.randomization
         out = np.zeros((count, 6))
         rest = self.rng.random(count) < rnd.arm_rest_fraction
@@ -157,12 +159,14 @@ class LocomotionEnv(VecEnv):
                 noise = self.rng.uniform(-0.1, 0.1, 6)
                 out[k] = np.clip(C.ARM_REST_Q + noise, C.ARM_Q_LOWER, C.ARM_Q_UPPER)
                 continue
-            for _ in range(400 if reach[k] else 50):
+            for _ in range(400 if reach[k] or self._clearance else 50):
                 q = self.rng.uniform(C.ARM_Q_LOWER, C.ARM_Q_UPPER)
                 d.qpos[self.idx.arm_qpos] = q
                 mujoco.mj_kinematics(self.model, d)
                 low = min(d.xpos[arm_bodies, 2].min(), d.site_xpos[tool, 2])
                 if low <= 0.08 + 0.15:  # 0.15 m margin for crouching and pitching
+                    continue
+                if self._clearance is not None and self._clearance.touches_robot(q):
                     continue
                 if not reach[k] or self.arm_reach(d) >= rnd.arm_reach_min_m:
                     break
@@ -489,3 +493,29 @@ class LocomotionEnv(VecEnv):
         self.level[ids] = np.clip(
             self.level[ids] + up.astype(int) - down.astype(int), 0, self.cfg.terrain.rows - 1
         )
+
+
+class ArmClearance:
+    """Self-collision check of arm poses on the deployed robot (full cabinet mechanism, every
+    collision of the robot with itself), standing at its reset pose with no ground."""
+
+    def __init__(self) -> None:
+        spec = build_robot_spec(RobotConfig(with_camera=False, visual_meshes=False))
+        self.model = spec.compile()
+        self.data = mujoco.MjData(self.model)
+        self.idx = RobotIndex.from_model(self.model)
+        self.idx.set_standing(self.model, self.data)
+        first = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, C.ARM_BODY_NAMES[1])
+        last = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, C.GRIPPER_BODY)
+        self._arm_geom = np.zeros(self.model.ngeom, dtype=bool)
+        body = self.model.geom_bodyid
+        self._arm_geom[(body >= first) & (body <= last)] = True
+
+    def touches_robot(self, q_arm: np.ndarray) -> bool:
+        """True when any contact involves an arm link or the gripper at joint angles q_arm."""
+        self.data.qpos[self.idx.arm_qpos] = q_arm
+        mujoco.mj_kinematics(self.model, self.data)
+        mujoco.mj_collision(self.model, self.data)
+        n = self.data.ncon
+        con = self.data.contact
+        return bool(self._arm_geom[con.geom1[:n]].any() or self._arm_geom[con.geom2[:n]].any())

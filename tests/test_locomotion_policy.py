@@ -146,3 +146,24 @@ def test_a_run_checkpoint_scores_as_the_policy_exported_from_it(tmp_path: Path) 
         score_policies([DEFAULT_POLICY_DIR, tmp_path / "model_1.pt"], **kwargs)
     with pytest.raises(FileNotFoundError, match="policy folder"):
         score_policies([tmp_path], **kwargs)
+
+
+def test_deployment_evaluation_pushes_at_random_times_unless_told_not_to() -> None:
+    from binwalker.locomotion.evaluate import EvalConfig, evaluate
+
+    def pushes(jitter: float) -> list[dict]:
+        cfg = EvalConfig(episodes=2, episode_s=16.0, push=0.5, push_jitter_s=jitter, seed=3)
+        r = evaluate(cfg)
+        assert r["push_jitter_s"] == jitter
+        return r["push_events"]
+
+    fixed, jittered = pushes(0.0), pushes(2.0)
+    assert fixed and jittered
+    assert {e["t_s"] for e in fixed} <= {5.0, 15.0}  # whole trot cycles: one gait phase
+    times = np.array([e["t_s"] for e in jittered])
+    assert (((times >= 5.0) & (times <= 7.0)) | ((times >= 15.0) & (times <= 17.0))).all()
+    assert len(set(np.round(times % 10.0, 2))) == len(times)  # not one phase
+    for e in fixed + jittered:  # 0.5 m/s horizontal kicks, in the (pitched) base frame
+        assert 0.5 * np.cos(0.4) <= np.hypot(*e["kick_base_m_s"]) <= 0.5 + 1e-3
+    with pytest.raises(ValueError, match="push_jitter_s"):
+        evaluate(EvalConfig(episodes=1, episode_s=1.0, push=0.5, push_jitter_s=-1.0))

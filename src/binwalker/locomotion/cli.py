@@ -165,6 +165,7 @@ def _eval(args: argparse.Namespace) -> int:
         episodes=args.episodes,
         episode_s=args.episode_s,
         push=args.push,
+        push_jitter_s=args.push_jitter,
         pyramidal=args.pyramidal,
         fixed_vx=args.fixed_vx,
         fixed_wz=args.fixed_wz,
@@ -228,6 +229,13 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument("--episodes", type=int, default=50)
     p.add_argument("--episode-s", type=float, default=20.0)
     p.add_argument("--push", type=float, default=0.0, help="push magnitude [m/s]")
+    p.add_argument(
+        "--push-jitter",
+        type=float,
+        default=2.0,
+        help="[s] each push (every 10 s from 5 s) lands up to this much later, uniform at random;"
+        " 0: all at one gait phase (5 and 15 s are whole trot cycles)",
+    )
     p.add_argument(
         "--fixed-vx",
         type=float,

@@ -5,6 +5,8 @@ not the training model. Each episode: random arm pose inside the limits and clea
 robot, cabinet loaded with litter, random commands over vx, vy, wz, height and pitch (the
 training ranges) held 5-10 s, optional pushes. Tracking RMSE is measured in steady state:
 samples within `settle_s` after a command change are left out (`rmse_all` keeps them).
+Episode k of seed s draws from its own streams (`[s, k]`; pushes `[s, k, 1]`), so every policy
+meets the same episodes, whatever it did in the earlier ones.
 """
 
 from __future__ import annotations
@@ -36,6 +38,11 @@ class EvalConfig:
     episodes: int = 50
     episode_s: float = 20.0
     push: float = 0.0  # [m/s] magnitude of horizontal velocity kicks, every 10 s from t = 5 s
+    # each push lands up to this much [s] later, uniform at random. 0: every push at 5, 15 s,
+    # whole trot cycles at 1.4 Hz, so all at one gait phase (FL and RR touching down). Push
+    # times and directions have their own random stream: the arm poses and commands of an
+    # episode are the same with and without pushes
+    push_jitter_s: float = 2.0
     settle_s: float = 1.0
     fixed_vx: float | None = None  # rough-ground protocol: walk at this speed, random heading
     fixed_wz: float = 0.0  # with fixed_vx: turning at this rate [rad/s] (random sign): arcs
@@ -145,7 +152,8 @@ def tracking_gains(pairs: list[tuple[float, float, float, float]]) -> dict[str, 
 
 def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str, Any]:
     t_wall = time.perf_counter()
-    rng = np.random.default_rng(cfg.seed)
+    if cfg.push_jitter_s < 0:
+        raise ValueError(f"push_jitter_s must be >= 0, got {cfg.push_jitter_s}")
     scene = _add_cabinet_load(_loaded_scene(cfg))
     model, idx = scene.model, scene.index
     if cfg.pyramidal:
@@ -159,8 +167,14 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     pose_pairs: list[tuple[float, float, float, float]] = []  # settled (h_cmd, h, p_cmd, p)
     falls = 0
     fall_events: list[dict[str, Any]] = []
+    push_events: list[dict[str, Any]] = []
     nominal = policy.cfg.nominal_height
     for _ep in range(cfg.episodes):
+        # Each episode has its own random streams: one policy's fall (which ends its episode
+        # early) does not change the episodes that follow, so policies scored on one seed meet
+        # the same arm poses, commands and pushes.
+        rng = np.random.default_rng([cfg.seed, _ep])
+        push_rng = np.random.default_rng([cfg.seed, _ep, 1])  # push times and directions
         scene.reset(data)
         if cfg.spawn_spread > 0:  # the robot and its cabinet load, moved together
             x0, y0 = _spawn_point(scene, cfg.spawn_spread, rng)
@@ -177,7 +191,8 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         policy.set_command(cmd)
         next_change = rng.uniform(5.0, 10.0)
         since_change = 0.0
-        next_push = 5.0
+        push_base = 5.0
+        next_push = push_base + push_rng.uniform(0.0, cfg.push_jitter_s)
         fell = False
         for k in range(n_ctrl):
             t = k * policy.control_dt
@@ -187,9 +202,19 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                 next_change += rng.uniform(5.0, 10.0)
                 since_change = 0.0
             if cfg.push > 0 and t >= next_push:
-                ang = rng.uniform(-np.pi, np.pi)
-                data.qvel[idx.base_qvel[:2]] += cfg.push * np.array([np.cos(ang), np.sin(ang)])
-                next_push += 10.0
+                ang = push_rng.uniform(-np.pi, np.pi)
+                kick = cfg.push * np.array([np.cos(ang), np.sin(ang), 0.0])
+                data.qvel[idx.base_qvel[:2]] += kick[:2]
+                kick_b = quat_to_mat(data.qpos[None, idx.base_qpos[3:7]])[0].T @ kick
+                push_events.append(
+                    {
+                        "episode": _ep,
+                        "t_s": round(t, 2),
+                        "kick_base_m_s": [round(float(v), 3) for v in kick_b[:2]],
+                    }
+                )
+                push_base += 10.0
+                next_push = push_base + push_rng.uniform(0.0, cfg.push_jitter_s)
             policy.update(data)
             for _ in range(decim):
                 mujoco.mj_step(model, data)
@@ -241,12 +266,14 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "episodes": cfg.episodes,
         "falls": falls,
         "fall_events": fall_events,
+        "push_events": push_events,
         "falls_per_episode": falls / cfg.episodes,
         "rmse": rmse(errs),
         "rmse_all": rmse(errs_all),
         "tracking_gain": tracking_gains(pose_pairs),
         "terrain": cfg.terrain,
         "push_m_s": cfg.push,
+        "push_jitter_s": cfg.push_jitter_s,
         "episode_s": cfg.episode_s,
         "physics_hz": round(1.0 / model.opt.timestep),
         "policy_hz": round(1.0 / policy.control_dt),

@@ -167,3 +167,25 @@ def test_deployment_evaluation_pushes_at_random_times_unless_told_not_to() -> No
         assert 0.5 * np.cos(0.4) <= np.hypot(*e["kick_base_m_s"]) <= 0.5 + 1e-3
     with pytest.raises(ValueError, match="push_jitter_s"):
         evaluate(EvalConfig(episodes=1, episode_s=1.0, push=0.5, push_jitter_s=-1.0))
+
+
+def test_evaluation_over_several_seeds_sums_falls_and_pools_rmse() -> None:
+    from binwalker.locomotion.evaluate import EvalConfig, evaluate, evaluate_seeds
+
+    cfg = EvalConfig(episodes=2, episode_s=3.0, settle_s=0.5)
+    one = [evaluate(EvalConfig(episodes=2, episode_s=3.0, settle_s=0.5, seed=s)) for s in (4, 5)]
+    both = evaluate_seeds(cfg, [4, 5])
+    assert both["episodes"] == 4 and both["falls"] == sum(r["falls"] for r in one)
+    assert [p["rmse"] for p in both["per_seed"]] == [r["rmse"] for r in one]
+    n = np.array([r["rmse_samples"] for r in one])
+    for key in ("vx", "pitch"):  # pooled over samples, between the two seeds' figures
+        sq = np.array([r["rmse"][key] ** 2 for r in one])
+        assert both["rmse"][key] == pytest.approx(np.sqrt(sq @ n / n.sum()))
+        assert (
+            min(r["rmse"][key] for r in one)
+            <= both["rmse"][key]
+            <= max(r["rmse"][key] for r in one)
+        )
+    assert evaluate_seeds(cfg, [4, 5], jobs=2)["rmse"] == both["rmse"]  # processes agree
+    with pytest.raises(ValueError, match="distinct"):
+        evaluate_seeds(cfg, [4, 4])

@@ -157,7 +157,7 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
-    from binwalker.locomotion.evaluate import EvalConfig, evaluate
+    from binwalker.locomotion.evaluate import EvalConfig, evaluate, evaluate_seeds
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
 
     cfg = EvalConfig(
@@ -177,7 +177,11 @@ def _eval(args: argparse.Namespace) -> int:
         cfg.fixed_vx = 0.4 if cfg.terrain == "rough" else 0.35
     if not 0.0 <= cfg.step_height <= 0.2:
         raise SystemExit(f"--step-height {cfg.step_height} m: expected 0 to 0.2 m")
-    result = evaluate(cfg, Path(args.policy) if args.policy else DEFAULT_POLICY_DIR)
+    policy_dir = Path(args.policy) if args.policy else DEFAULT_POLICY_DIR
+    if args.seeds:
+        result = evaluate_seeds(cfg, args.seeds, policy_dir, jobs=args.jobs)
+    else:
+        result = evaluate(cfg, policy_dir)
     if args.json:
         print(json.dumps(result, indent=2))
     else:
@@ -262,6 +266,14 @@ def _register_more(groups: dict[str, Any]) -> None:
         help="diagnostic: deployment model with the training contact model",
     )
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        default=None,
+        help="run each of these seeds instead of --seed: falls summed, RMSE pooled (e.g. 0 1 2 3)",
+    )
+    p.add_argument("--jobs", type=int, default=1, help="with --seeds: processes at a time")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval)
 

@@ -11,7 +11,9 @@ meets the same episodes, whatever it did in the earlier ones.
 
 from __future__ import annotations
 
+import dataclasses
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -270,6 +272,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "falls_per_episode": falls / cfg.episodes,
         "rmse": rmse(errs),
         "rmse_all": rmse(errs_all),
+        "rmse_samples": len(errs["vx"]),
         "tracking_gain": tracking_gains(pose_pairs),
         "terrain": cfg.terrain,
         "push_m_s": cfg.push,
@@ -283,6 +286,62 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "spawn_spread_m": cfg.spawn_spread,
         "step_height_m": cfg.step_height if cfg.terrain == "steps" else None,
         "contact_model": "pyramidal, impratio 1" if cfg.pyramidal else "elliptic, impratio 10",
+        "wall_time_s": time.perf_counter() - t_wall,
+        "policy_dir": str(policy_dir),
+    }
+
+
+def evaluate_seeds(
+    cfg: EvalConfig, seeds: Sequence[int], policy_dir: Path = DEFAULT_POLICY_DIR, jobs: int = 1
+) -> dict[str, Any]:
+    """`evaluate` on each of `seeds` (cfg.seed is ignored), `jobs` processes at a time: falls
+    summed, RMSE pooled over every settled sample of every seed, and each seed's figures."""
+    seeds = [int(s) for s in seeds]
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ValueError(f"seeds must be distinct and at least one, got {seeds}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    t_wall = time.perf_counter()
+    cfgs = [dataclasses.replace(cfg, seed=s) for s in seeds]
+    if jobs == 1 or len(seeds) == 1:
+        runs = [evaluate(c, policy_dir) for c in cfgs]
+    else:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = multiprocessing.get_context("spawn")  # no forked MuJoCo / onnxruntime state
+        with ProcessPoolExecutor(max_workers=min(jobs, len(seeds)), mp_context=ctx) as pool:
+            runs = list(pool.map(evaluate, cfgs, [policy_dir] * len(cfgs)))
+    n = np.array([r["rmse_samples"] for r in runs], dtype=float)
+    pooled = {
+        k: float(
+            np.sqrt(
+                np.dot([r["rmse"][k] ** 2 if r["rmse_samples"] else 0.0 for r in runs], n) / n.sum()
+            )
+        )
+        if n.sum() > 0
+        else float("nan")
+        for k in runs[0]["rmse"]
+    }
+    episodes = sum(r["episodes"] for r in runs)
+    falls = sum(r["falls"] for r in runs)
+    keep = ("terrain", "push_m_s", "push_jitter_s", "episode_s", "physics_hz", "policy_hz")
+    return {
+        "seeds": seeds,
+        "episodes": episodes,
+        "falls": falls,
+        "falls_per_episode": falls / episodes,
+        "rmse": pooled,
+        "rmse_samples": int(n.sum()),
+        "per_seed": [
+            {"seed": s, "falls": r["falls"], "rmse": r["rmse"], "tracking_gain": r["tracking_gain"]}
+            for s, r in zip(seeds, runs, strict=True)
+        ],
+        "fall_events": [
+            {"seed": s, **e} for s, r in zip(seeds, runs, strict=True) for e in r["fall_events"]
+        ],
+        **{k: runs[0][k] for k in keep},
+        "jobs": jobs,
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }

@@ -189,3 +189,12 @@ def test_evaluation_over_several_seeds_sums_falls_and_pools_rmse() -> None:
     assert evaluate_seeds(cfg, [4, 5], jobs=2)["rmse"] == both["rmse"]  # processes agree
     with pytest.raises(ValueError, match="distinct"):
         evaluate_seeds(cfg, [4, 4])
+
+
+def test_evaluation_contact_time_constant_is_checked_and_reported() -> None:
+    from binwalker.locomotion.evaluate import EvalConfig, evaluate
+
+    r = evaluate(EvalConfig(episodes=1, episode_s=1.0, contact_timeconst=0.005))
+    assert r["contact_timeconst_s"] == 0.005 and r["falls"] == 0
+    with pytest.raises(ValueError, match="twice the physics step"):
+        evaluate(EvalConfig(episodes=1, episode_s=1.0, contact_timeconst=0.003))

@@ -167,6 +167,7 @@ def _eval(args: argparse.Namespace) -> int:
         push=args.push,
         push_jitter_s=args.push_jitter,
         pyramidal=args.pyramidal,
+        contact_timeconst=args.contact_timeconst,
         fixed_vx=args.fixed_vx,
         fixed_wz=args.fixed_wz,
         step_height=args.step_height,
@@ -264,6 +265,13 @@ def _register_more(groups: dict[str, Any]) -> None:
         "--pyramidal",
         action="store_true",
         help="diagnostic: deployment model with the training contact model",
+    )
+    p.add_argument(
+        "--contact-timeconst",
+        type=float,
+        default=None,
+        help="diagnostic: every geom's contact time constant [s] (default: the model's, 0.02;"
+        " smaller is stiffer ground)",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

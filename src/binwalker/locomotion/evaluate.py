@@ -54,6 +54,9 @@ class EvalConfig:
     # (rough ground: the origin is a flat spawn disc, and slow walks or arcs from it stay on it)
     spawn_spread: float = 0.0
     pyramidal: bool = False  # diagnostic: the training contact model (pyramidal cones, impratio 1)
+    # diagnostic: every geom's contact time constant [s] (solref[0]; MuJoCo's default 0.02 lets
+    # a standing robot's feet sink 5-13 mm; 0.01: 2-4 mm, 0.005: under 1 mm). None: the model's
+    contact_timeconst: float | None = None
     seed: int = 0
 
 
@@ -160,6 +163,13 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     model, idx = scene.model, scene.index
     if cfg.pyramidal:
         set_contact_model(model.opt, "pyramidal", 1.0)
+    if cfg.contact_timeconst is not None:
+        if cfg.contact_timeconst < 2 * model.opt.timestep:
+            raise ValueError(
+                f"contact_timeconst {cfg.contact_timeconst} s: expected at least twice the "
+                f"physics step ({2 * model.opt.timestep} s)"
+            )
+        model.geom_solref[:, 0] = cfg.contact_timeconst
     data = mujoco.MjData(model)
     policy = LocomotionPolicy(model, idx, policy_dir)
     decim = int(round(policy.control_dt / model.opt.timestep))
@@ -286,6 +296,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "spawn_spread_m": cfg.spawn_spread,
         "step_height_m": cfg.step_height if cfg.terrain == "steps" else None,
         "contact_model": "pyramidal, impratio 1" if cfg.pyramidal else "elliptic, impratio 10",
+        "contact_timeconst_s": cfg.contact_timeconst,
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }
@@ -325,7 +336,16 @@ def evaluate_seeds(
     }
     episodes = sum(r["episodes"] for r in runs)
     falls = sum(r["falls"] for r in runs)
-    keep = ("terrain", "push_m_s", "push_jitter_s", "episode_s", "physics_hz", "policy_hz")
+    keep = (
+        "terrain",
+        "push_m_s",
+        "push_jitter_s",
+        "episode_s",
+        "physics_hz",
+        "policy_hz",
+        "contact_model",
+        "contact_timeconst_s",
+    )
     return {
         "seeds": seeds,
         "episodes": episodes,

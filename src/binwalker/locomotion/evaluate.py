@@ -27,6 +27,7 @@ from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
 from binwalker.robot import constants as C
 from binwalker.robot.index import RobotIndex
+from binwalker.runtime.processes import map_in_processes
 from binwalker.world.litter import add_litter
 from binwalker.world.scene import Scene, SceneConfig, build_scene
 from binwalker.world.terrain import RoughTerrainConfig
@@ -302,6 +303,10 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     }
 
 
+def _evaluate_job(job: tuple[EvalConfig, Path]) -> dict[str, Any]:
+    return evaluate(*job)
+
+
 def evaluate_seeds(
     cfg: EvalConfig, seeds: Sequence[int], policy_dir: Path = DEFAULT_POLICY_DIR, jobs: int = 1
 ) -> dict[str, Any]:
@@ -313,16 +318,8 @@ def evaluate_seeds(
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     t_wall = time.perf_counter()
-    cfgs = [dataclasses.replace(cfg, seed=s) for s in seeds]
-    if jobs == 1 or len(seeds) == 1:
-        runs = [evaluate(c, policy_dir) for c in cfgs]
-    else:
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        ctx = multiprocessing.get_context("spawn")  # no forked MuJoCo / onnxruntime state
-        with ProcessPoolExecutor(max_workers=min(jobs, len(seeds)), mp_context=ctx) as pool:
-            runs = list(pool.map(evaluate, cfgs, [policy_dir] * len(cfgs)))
+    jobs_in = [(dataclasses.replace(cfg, seed=s), policy_dir) for s in seeds]
+    runs = list(map_in_processes(_evaluate_job, jobs_in, jobs))
     n = np.array([r["rmse_samples"] for r in runs], dtype=float)
     pooled = {
         k: float(

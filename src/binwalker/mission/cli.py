@@ -134,16 +134,9 @@ def _run_one(job: tuple[Any, str, str | None]) -> dict[str, Any]:
 
 def _reports(jobs: list[tuple[Any, str, str | None]], n_jobs: int):
     """Scenario reports in order, from `n_jobs` worker processes (1: in this process)."""
-    if n_jobs <= 1:
-        for job in jobs:
-            yield _run_one(job)
-        return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from binwalker.runtime.processes import map_in_processes
 
-    ctx = multiprocessing.get_context("spawn")  # no forked MuJoCo / onnxruntime state
-    with ProcessPoolExecutor(max_workers=n_jobs, mp_context=ctx) as pool:
-        yield from pool.map(_run_one, jobs)
+    yield from map_in_processes(_run_one, jobs, n_jobs)
 
 
 def benchmark(

@@ -192,9 +192,16 @@ def test_evaluation_over_several_seeds_sums_falls_and_pools_rmse() -> None:
 
 
 def test_evaluation_contact_time_constant_is_checked_and_reported() -> None:
+    from binwalker.locomotion.config import read_env_config
     from binwalker.locomotion.evaluate import EvalConfig, evaluate
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
 
     r = evaluate(EvalConfig(episodes=1, episode_s=1.0, contact_timeconst=0.005))
     assert r["contact_timeconst_s"] == 0.005 and r["falls"] == 0
+    # The robot's legs (not every geom): scored on a robot the policy was not trained for.
+    r = evaluate(EvalConfig(episodes=1, episode_s=1.0, leg_contact_timeconst=0.01))
+    assert r["leg_contact_timeconst_s"] == 0.01 and r["falls"] == 0
+    shipped = read_env_config(DEFAULT_POLICY_DIR / "config.yaml")
+    assert r["policy_leg_contact_timeconst_s"] == shipped.leg_contact_timeconst
     with pytest.raises(ValueError, match="twice the physics step"):
         evaluate(EvalConfig(episodes=1, episode_s=1.0, contact_timeconst=0.003))

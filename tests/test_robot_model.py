@@ -138,3 +138,47 @@ def test_default_pose_stands_still_for_five_seconds(robot_model: mujoco.MjModel)
     drift = np.linalg.norm(d.qpos[:3] - start)
     assert drift < 0.02, f"base drifted {drift * 100:.2f} cm in 5 s"
     assert abs(d.qpos[2] - ctrl.height) < 0.03
+
+
+def _standing_foot_contacts(leg_contact_timeconst: float) -> list[tuple[float, float, float]]:
+    """(time constant, friction, depth [m]) of each foot-ground contact after 1 s standing."""
+    from binwalker.robot.assembly import RobotConfig
+    from binwalker.world.scene import SceneConfig, build_scene
+
+    robot = RobotConfig(visual_meshes=False, leg_contact_timeconst=leg_contact_timeconst)
+    scene = build_scene(SceneConfig(terrain="flat", station=None, robot_cfg=robot))
+    m, idx = scene.model, scene.index
+    d = mujoco.MjData(m)
+    ctrl = StandController(m, idx)
+    idx.set_standing(m, d, z=ctrl.height)
+    d.qpos[idx.leg_qpos] = ctrl.q_legs
+    for _ in range(int(1.0 / m.opt.timestep)):
+        ctrl.update(d)
+        mujoco.mj_step(m, d)
+    feet = {mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, g) for g in C.FOOT_GEOM_NAMES}
+    return [
+        (float(c.solref[0]), float(c.friction[0]), -float(c.dist))
+        for c in d.contact[: d.ncon]
+        if c.geom1 in feet or c.geom2 in feet
+    ]
+
+
+def test_leg_contact_time_constant_rules_the_foot_contacts_and_stiffens_the_ground() -> None:
+    default = _standing_foot_contacts(0.02)
+    stiff = _standing_foot_contacts(0.01)
+    assert len(default) == len(stiff) == 4
+    # The legs' value rules (not the mean with the ground's 0.02), friction stays the ground's 1.
+    assert {round(tc, 6) for tc, _, _ in stiff} == {0.01}
+    assert {round(tc, 6) for tc, _, _ in default} == {0.02}
+    assert {mu for _, mu, _ in stiff + default} == {1.0}
+    sink_default = np.mean([depth for _, _, depth in default])
+    sink_stiff = np.mean([depth for _, _, depth in stiff])
+    assert sink_default > 0.004, f"feet sink {sink_default * 1000:.1f} mm at 0.02 s"
+    assert sink_stiff < 0.5 * sink_default, (sink_stiff, sink_default)
+
+
+def test_leg_contact_time_constant_below_two_physics_steps_is_refused() -> None:
+    from binwalker.robot.assembly import RobotConfig, build_robot_spec
+
+    with pytest.raises(ValueError, match=r"leg_contact_timeconst 0\.003 s: expected at least"):
+        build_robot_spec(RobotConfig(leg_contact_timeconst=0.003))

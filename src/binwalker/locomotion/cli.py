@@ -168,6 +168,7 @@ def _eval(args: argparse.Namespace) -> int:
         push_jitter_s=args.push_jitter,
         pyramidal=args.pyramidal,
         contact_timeconst=args.contact_timeconst,
+        leg_contact_timeconst=args.leg_contact_timeconst,
         fixed_vx=args.fixed_vx,
         fixed_wz=args.fixed_wz,
         step_height=args.step_height,
@@ -272,6 +273,13 @@ def _register_more(groups: dict[str, Any]) -> None:
         default=None,
         help="diagnostic: every geom's contact time constant [s] (default: the model's, 0.02;"
         " smaller is stiffer ground)",
+    )
+    p.add_argument(
+        "--leg-contact-timeconst",
+        type=float,
+        default=None,
+        help="the robot's leg contact time constant [s] (default: the deployed robot's); to"
+        " score a policy on a robot it was not trained for",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

@@ -146,6 +146,9 @@ class LocomotionEnvConfig:
     action_lowpass: float = 0.8  # a = 0.8 a_new + 0.2 a_prev
     leg_kp: float = 50.0
     leg_kd: float = 2.0
+    # the legs' contact time constant [s] (RobotConfig.leg_contact_timeconst); 0.02 = MuJoCo's
+    # default. The deployment robot's value must match the policy's.
+    leg_contact_timeconst: float = 0.02
     nominal_height: float = 0.35  # [m]
     max_tilt_rad: float = 1.0  # terminate beyond this roll/pitch
     min_height: float = 0.14  # [m]; terminate below

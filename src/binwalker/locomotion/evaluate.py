@@ -26,6 +26,7 @@ from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
 from binwalker.robot import constants as C
+from binwalker.robot.assembly import RobotConfig
 from binwalker.robot.index import RobotIndex
 from binwalker.runtime.processes import map_in_processes
 from binwalker.world.litter import add_litter
@@ -58,6 +59,9 @@ class EvalConfig:
     # diagnostic: every geom's contact time constant [s] (solref[0]; MuJoCo's default 0.02 lets
     # a standing robot's feet sink 5-13 mm; 0.01: 2-4 mm, 0.005: under 1 mm). None: the model's
     contact_timeconst: float | None = None
+    # the robot's leg contact time constant [s] (RobotConfig.leg_contact_timeconst); None: the
+    # deployed robot's. To score a policy on a robot other than the one it was trained for.
+    leg_contact_timeconst: float | None = None
     seed: int = 0
 
 
@@ -67,11 +71,18 @@ TERRAINS = ("flat", "rough", "steps")
 def _loaded_scene(cfg: EvalConfig) -> Scene:
     if cfg.terrain not in TERRAINS:
         raise ValueError(f"terrain {cfg.terrain!r} unknown; expected one of {TERRAINS}")
+    robot = RobotConfig()
+    if cfg.leg_contact_timeconst is not None:
+        robot = dataclasses.replace(robot, leg_contact_timeconst=cfg.leg_contact_timeconst)
     if cfg.terrain == "steps":
         rings = RoughTerrainConfig(size=30.0, step_height=cfg.step_height, step_rings=True)
-        return build_scene(SceneConfig(seed=cfg.seed, terrain="rough", station=None, rough=rings))
+        return build_scene(
+            SceneConfig(seed=cfg.seed, terrain="rough", station=None, rough=rings, robot_cfg=robot)
+        )
     rough = RoughTerrainConfig(size=30.0)  # the scenarios' rough ground, on a larger square
-    return build_scene(SceneConfig(seed=cfg.seed, terrain=cfg.terrain, station=None, rough=rough))
+    return build_scene(
+        SceneConfig(seed=cfg.seed, terrain=cfg.terrain, station=None, rough=rough, robot_cfg=robot)
+    )
 
 
 def _add_cabinet_load(scene: Scene) -> Scene:
@@ -298,6 +309,8 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "step_height_m": cfg.step_height if cfg.terrain == "steps" else None,
         "contact_model": "pyramidal, impratio 1" if cfg.pyramidal else "elliptic, impratio 10",
         "contact_timeconst_s": cfg.contact_timeconst,
+        "leg_contact_timeconst_s": scene.cfg.robot_cfg.leg_contact_timeconst,
+        "policy_leg_contact_timeconst_s": policy.cfg.leg_contact_timeconst,
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }
@@ -342,6 +355,8 @@ def evaluate_seeds(
         "policy_hz",
         "contact_model",
         "contact_timeconst_s",
+        "leg_contact_timeconst_s",
+        "policy_leg_contact_timeconst_s",
     )
     return {
         "seeds": seeds,

@@ -61,6 +61,7 @@ def build_training_spec(cfg: LocomotionEnvConfig, heightfield: Heightfield | Non
             with_camera=False,
             visual_meshes=False,
             timestep=cfg.physics_dt,
+            leg_contact_timeconst=cfg.leg_contact_timeconst,
         )
     )
     trunk = spec.body(C.BASE_BODY)

@@ -30,6 +30,8 @@ def _train(args: argparse.Namespace) -> int:
         start_level=args.start_level,
         critic_warmup=args.critic_warmup,
         ppo_overrides=_parse_dotted_overrides(args.ppo, "--ppo", "algorithm.desired_kl=0.002"),
+        symmetry=args.symmetry,
+        mirror_loss_coef=args.mirror_loss_coef,
     )
     print(json.dumps(report, indent=2) if args.json else f"trained: {report}")
     return 0
@@ -108,6 +110,16 @@ def register(groups: dict[str, Any]) -> None:
     )
     p.add_argument(
         "--entropy-coef", type=float, default=None, help="PPO entropy coefficient of a new run"
+    )
+    p.add_argument(
+        "--symmetry",
+        choices=("log", "augment", "mirror-loss"),  # train.SYMMETRY_MODES (imports torch)
+        default=None,
+        help="left-right mirror symmetry of a new run: augment (mirrored samples in every PPO"
+        " mini-batch), mirror-loss, or log (only log the mirror loss); default off",
+    )
+    p.add_argument(
+        "--mirror-loss-coef", type=float, default=1.0, help="with --symmetry mirror-loss"
     )
     p.add_argument(
         "--contact-cone",

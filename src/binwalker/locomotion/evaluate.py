@@ -25,6 +25,7 @@ from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
+from binwalker.locomotion.symmetry import mirror_error
 from binwalker.robot import constants as C
 from binwalker.robot.assembly import RobotConfig
 from binwalker.robot.index import RobotIndex
@@ -151,6 +152,17 @@ def _sample_command(rng: np.random.Generator, cfg: EvalConfig, train_cfg: Any) -
     return BaseCommand(vx, vy, wz, rng.uniform(*c.height), rng.uniform(*c.pitch))
 
 
+MIRROR_SAMPLE_EVERY = 10  # control steps between the observations kept for `mirror_error`
+
+
+def falls_by_side(fall_events: list[dict[str, Any]]) -> dict[str, int]:
+    """Falls that rolled onto the robot's left side (roll < -1 rad), its right (roll > 1 rad),
+    or neither (too low, diverged). A mirror-symmetric policy falls to either side alike."""
+    rolls = [e["roll"] for e in fall_events]
+    left, right = sum(r < -1.0 for r in rolls), sum(r > 1.0 for r in rolls)
+    return {"left": left, "right": right, "other": len(rolls) - left - right}
+
+
 def tracking_gains(pairs: list[tuple[float, float, float, float]]) -> dict[str, float | None]:
     """Least-squares slope of the settled base height and pitch (relative to nominal) on their
     commands, from (h_cmd, h, pitch_cmd, pitch) samples: 1 tracks the command in full, 0.35
@@ -193,6 +205,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     fall_events: list[dict[str, Any]] = []
     push_events: list[dict[str, Any]] = []
     nominal = policy.cfg.nominal_height
+    mirror_obs: list[np.ndarray] = []  # actor observations, for the policy's mirror error
     for _ep in range(cfg.episodes):
         # Each episode has its own random streams: one policy's fall (which ends its episode
         # early) does not change the episodes that follow, so policies scored on one seed meet
@@ -240,6 +253,8 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                 push_base += 10.0
                 next_push = push_base + push_rng.uniform(0.0, cfg.push_jitter_s)
             policy.update(data)
+            if k % MIRROR_SAMPLE_EVERY == 0 and policy.last_obs is not None:
+                mirror_obs.append(policy.last_obs)
             for _ in range(decim):
                 mujoco.mj_step(model, data)
             since_change += policy.control_dt
@@ -289,6 +304,9 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     return {
         "episodes": cfg.episodes,
         "falls": falls,
+        "falls_by_side": falls_by_side(fall_events),
+        "mirror_error": mirror_error(policy.act, np.concatenate(mirror_obs)),
+        "mirror_samples": len(mirror_obs),
         "fall_events": fall_events,
         "push_events": push_events,
         "falls_per_episode": falls / cfg.episodes,
@@ -346,6 +364,8 @@ def evaluate_seeds(
     }
     episodes = sum(r["episodes"] for r in runs)
     falls = sum(r["falls"] for r in runs)
+    m = np.array([r["mirror_samples"] for r in runs], dtype=float)
+    mirror = float(np.sqrt(np.dot([r["mirror_error"] ** 2 for r in runs], m) / m.sum()))
     keep = (
         "terrain",
         "push_m_s",
@@ -363,10 +383,22 @@ def evaluate_seeds(
         "episodes": episodes,
         "falls": falls,
         "falls_per_episode": falls / episodes,
+        "falls_by_side": {
+            k: sum(r["falls_by_side"][k] for r in runs) for k in ("left", "right", "other")
+        },
+        "mirror_error": mirror,
+        "mirror_samples": int(m.sum()),
         "rmse": pooled,
         "rmse_samples": int(n.sum()),
         "per_seed": [
-            {"seed": s, "falls": r["falls"], "rmse": r["rmse"], "tracking_gain": r["tracking_gain"]}
+            {
+                "seed": s,
+                "falls": r["falls"],
+                "falls_by_side": r["falls_by_side"],
+                "mirror_error": r["mirror_error"],
+                "rmse": r["rmse"],
+                "tracking_gain": r["tracking_gain"],
+            }
             for s, r in zip(seeds, runs, strict=True)
         ],
         "fall_events": [

@@ -63,6 +63,7 @@ class LocomotionPolicy:
         self.action = np.zeros((1, 12), np.float32)
         self.t = 0.0
         self._fresh = True
+        self.last_obs: np.ndarray | None = None  # the observation of the last update
 
     def reset(self, data: mujoco.MjData) -> None:
         self.action[:] = 0.0
@@ -95,9 +96,14 @@ class LocomotionPolicy:
         q_arm = data.qpos[None, self.idx.arm_qpos].astype(np.float32)
         return np.concatenate([self.history.stacked(), q_arm], axis=1)
 
+    def act(self, obs: np.ndarray) -> np.ndarray:
+        """Raw policy actions (N, 12) for actor observations (N, D), before clipping."""
+        return self.session.run(["actions"], {"obs": obs.astype(np.float32)})[0]
+
     def update(self, data: mujoco.MjData) -> None:
         obs = self.observe(data)
-        raw = self.session.run(["actions"], {"obs": obs})[0]
+        self.last_obs = obs
+        raw = self.act(obs)
         a = np.clip(raw, -self.cfg.action_clip, self.cfg.action_clip)
         self.action = (
             self.cfg.action_lowpass * a + (1.0 - self.cfg.action_lowpass) * self.action

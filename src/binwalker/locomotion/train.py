@@ -198,6 +198,23 @@ def _keep_curriculum(
     runner.save = save_with_levels
 
 
+SYMMETRY_MODES = ("log", "augment", "mirror-loss")
+
+
+def symmetry_cfg(mode: str, mirror_loss_coef: float = 1.0) -> dict[str, Any]:
+    """rsl-rl-lib `symmetry_cfg` for PPO with the mirror maps of `locomotion.symmetry`."""
+    if mode not in SYMMETRY_MODES:
+        raise ValueError(f"symmetry {mode!r} unknown; expected one of {SYMMETRY_MODES}")
+    if not mirror_loss_coef >= 0:
+        raise ValueError(f"mirror_loss_coef must be >= 0, got {mirror_loss_coef}")
+    return {
+        "data_augmentation_func": "binwalker.locomotion.symmetry:augment",
+        "use_data_augmentation": mode == "augment",
+        "use_mirror_loss": mode == "mirror-loss",
+        "mirror_loss_coeff": float(mirror_loss_coef) if mode == "mirror-loss" else 0.0,
+    }
+
+
 def train(
     run_dir: Path,
     iterations: int,
@@ -215,6 +232,8 @@ def train(
     start_level: int | None = None,
     critic_warmup: int = 50,
     ppo_overrides: dict[str, Any] | None = None,
+    symmetry: str | None = None,
+    mirror_loss_coef: float = 1.0,
 ) -> dict[str, Any]:
     """Train for `iterations` PPO iterations; returns the training report.
 
@@ -227,6 +246,10 @@ def train(
         (`--env randomization.friction=[0.4,1.25]`).
     ppo_overrides: runner and PPO settings of a new run by dotted key
         (`--ppo algorithm.desired_kl=0.002`).
+    symmetry: left-right mirror symmetry of a new run (`locomotion.symmetry`, rsl-rl-lib's
+        symmetry extension): "augment" adds the mirrored samples to every PPO mini-batch,
+        "mirror-loss" adds mirror_loss_coef times the mirror loss, "log" only logs that loss
+        (Loss/symmetry); None: off.
     start_level: rough terrain only; spread the robots uniformly over curriculum rows
         0..start_level instead of starting them all on row 0 (or on the rows saved with the
         run, which `resume` restores otherwise).
@@ -258,6 +281,8 @@ def train(
             env_cfg = apply_env_overrides(env_cfg, env_overrides)
         if ppo_overrides:
             ppo_cfg = apply_ppo_overrides(ppo_cfg, ppo_overrides)
+        if symmetry is not None:
+            ppo_cfg["algorithm"]["symmetry_cfg"] = symmetry_cfg(symmetry, mirror_loss_coef)
         for key, value in (reward_overrides or {}).items():
             if key not in env_cfg.rewards:
                 raise KeyError(f"unknown reward {key!r}; expected one of {sorted(env_cfg.rewards)}")

@@ -164,3 +164,35 @@ def test_evaluation_reports_the_policy_mirror_error_and_the_side_of_each_fall() 
     assert r["mirror_samples"] == 10
     # in action units; 0 only for a mirror-symmetric policy
     assert np.isfinite(r["mirror_error"]) and r["mirror_error"] > 0.0
+
+
+def test_the_symmetrized_policy_is_the_symmetric_part_of_the_policy() -> None:
+    dim = 5 * FRAME_DIM + ARM_DIM
+    perm, sign = S.actor_map(5)
+    P_obs = np.eye(dim)[perm] * sign[:, None]
+    P_act = np.eye(12)[S.ACTION_PERM] * S.ACTION_SIGN[:, None]
+    rng = np.random.default_rng(1)
+    A = rng.normal(size=(12, dim)) * 0.1
+    obs = rng.normal(size=(16, dim)).astype(np.float32)
+    np.testing.assert_allclose(
+        S.symmetrized(lambda o: o @ A.T, obs), obs @ (0.5 * (A + P_act @ A @ P_obs)).T, atol=1e-5
+    )
+    np.testing.assert_allclose(S.mirror_obs_array(S.mirror_obs_array(obs)), obs)
+
+
+def test_a_symmetrized_shipped_policy_mirrors_exactly_and_walks(
+    robot_model: mujoco.MjModel,
+) -> None:
+    from binwalker.locomotion.evaluate import EvalConfig, evaluate
+
+    idx = RobotIndex.from_model(robot_model)
+    pol, sym = (
+        LocomotionPolicy(robot_model, idx),
+        LocomotionPolicy(robot_model, idx, symmetrize=True),
+    )
+    obs = np.concatenate([pol.observe(_random_state(robot_model, idx, s)) for s in range(4)])
+    assert S.mirror_error(sym.act, obs) < 1e-5 < 0.1 < S.mirror_error(pol.act, obs)
+    assert np.abs(sym.act(obs) - pol.act(obs)).max() > 0.05
+    r = evaluate(EvalConfig(episodes=1, episode_s=3.0, symmetrize=True))
+    assert r["symmetrize"] and r["falls"] == 0 and r["mirror_error"] < 1e-5
+    assert r["rmse"]["vx"] < 0.3

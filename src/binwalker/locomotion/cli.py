@@ -181,6 +181,7 @@ def _eval(args: argparse.Namespace) -> int:
         pyramidal=args.pyramidal,
         contact_timeconst=args.contact_timeconst,
         leg_contact_timeconst=args.leg_contact_timeconst,
+        symmetrize=args.symmetrize,
         fixed_vx=args.fixed_vx,
         fixed_wz=args.fixed_wz,
         step_height=args.step_height,
@@ -292,6 +293,12 @@ def _register_more(groups: dict[str, Any]) -> None:
         default=None,
         help="the robot's leg contact time constant [s] (default: the deployed robot's); to"
         " score a policy on a robot it was not trained for",
+    )
+    p.add_argument(
+        "--symmetrize",
+        action="store_true",
+        help="act with the policy's left-right symmetric part: the mean of its action and the"
+        " mirrored action for the mirrored observation",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

@@ -63,6 +63,8 @@ class EvalConfig:
     # the robot's leg contact time constant [s] (RobotConfig.leg_contact_timeconst); None: the
     # deployed robot's. To score a policy on a robot other than the one it was trained for.
     leg_contact_timeconst: float | None = None
+    # act with the policy's left-right symmetric part (LocomotionPolicy(symmetrize=True))
+    symmetrize: bool = False
     seed: int = 0
 
 
@@ -195,7 +197,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
             )
         model.geom_solref[:, 0] = cfg.contact_timeconst
     data = mujoco.MjData(model)
-    policy = LocomotionPolicy(model, idx, policy_dir)
+    policy = LocomotionPolicy(model, idx, policy_dir, symmetrize=cfg.symmetrize)
     decim = int(round(policy.control_dt / model.opt.timestep))
     n_ctrl = int(round(cfg.episode_s / policy.control_dt))
     errs: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "wz", "height", "pitch")}
@@ -329,6 +331,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "contact_timeconst_s": cfg.contact_timeconst,
         "leg_contact_timeconst_s": scene.cfg.robot_cfg.leg_contact_timeconst,
         "policy_leg_contact_timeconst_s": policy.cfg.leg_contact_timeconst,
+        "symmetrize": cfg.symmetrize,
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }
@@ -377,6 +380,7 @@ def evaluate_seeds(
         "contact_timeconst_s",
         "leg_contact_timeconst_s",
         "policy_leg_contact_timeconst_s",
+        "symmetrize",
     )
     return {
         "seeds": seeds,

@@ -20,6 +20,7 @@ from binwalker.locomotion.observation import (
     base_frame_quantities,
     proprio_frame,
 )
+from binwalker.locomotion.symmetry import symmetrized
 from binwalker.robot import constants as C
 from binwalker.robot.index import RobotIndex
 
@@ -32,7 +33,13 @@ def shipped_policy_available(policy_dir: Path = DEFAULT_POLICY_DIR) -> bool:
 
 
 class LocomotionPolicy:
-    """LegController running the exported RL policy."""
+    """LegController running the exported RL policy.
+
+    symmetrize: act with the policy's left-right symmetric part, the mean of its action and the
+    mirror image of its action for the mirrored observation (`symmetry.symmetrized`); two
+    forward passes per control step. A policy trained without symmetry learns a side (the
+    shipped one falls to its left in 3 of 4 falls; docs/benchmarks.md, Locomotion).
+    """
 
     def __init__(
         self,
@@ -40,6 +47,7 @@ class LocomotionPolicy:
         idx: RobotIndex,
         policy_dir: Path = DEFAULT_POLICY_DIR,
         num_threads: int = 1,
+        symmetrize: bool = False,
     ) -> None:
         import onnxruntime as ort
 
@@ -64,6 +72,7 @@ class LocomotionPolicy:
         self.t = 0.0
         self._fresh = True
         self.last_obs: np.ndarray | None = None  # the observation of the last update
+        self.symmetrize = symmetrize
 
     def reset(self, data: mujoco.MjData) -> None:
         self.action[:] = 0.0
@@ -98,6 +107,11 @@ class LocomotionPolicy:
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         """Raw policy actions (N, 12) for actor observations (N, D), before clipping."""
+        if self.symmetrize:
+            return symmetrized(self._network, obs)
+        return self._network(obs)
+
+    def _network(self, obs: np.ndarray) -> np.ndarray:
         return self.session.run(["actions"], {"obs": obs.astype(np.float32)})[0]
 
     def update(self, data: mujoco.MjData) -> None:

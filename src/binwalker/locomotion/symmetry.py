@@ -15,13 +15,15 @@ with the legs (the mirrored trot is the same trot half a cycle later).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
-from tensordict import TensorDict
 
 from binwalker.locomotion.observation import ARM_DIM, FRAME_DIM
+
+if TYPE_CHECKING:  # torch is a training dependency; the numpy maps below work without it
+    import torch
+    from tensordict import TensorDict
 
 LEG_SWAP = np.array([1, 0, 3, 2])  # FL FR RL RR -> FR FL RR RL
 
@@ -99,6 +101,8 @@ ACTION_PERM, ACTION_SIGN = LEG_PERM, LEG_SIGN.astype(np.float32)
 
 
 def _apply(x: torch.Tensor, perm: np.ndarray, sign: np.ndarray) -> torch.Tensor:
+    import torch
+
     if x.shape[-1] != len(perm):
         raise ValueError(f"cannot mirror {x.shape[-1]} values: expected {len(perm)}")
     return x[..., torch.as_tensor(perm)] * torch.as_tensor(sign, dtype=x.dtype)
@@ -110,6 +114,8 @@ def mirror_actions(actions: torch.Tensor) -> torch.Tensor:
 
 def mirror_obs(obs: TensorDict) -> TensorDict:
     """Mirrored copy of an observation TensorDict with "policy" and "critic" groups."""
+    from tensordict import TensorDict
+
     history = (obs["policy"].shape[-1] - ARM_DIM) // FRAME_DIM
     out = {"policy": _apply(obs["policy"], *actor_map(history))}
     if "critic" in obs.keys():
@@ -121,16 +127,36 @@ def augment(
     env: Any = None, obs: TensorDict | None = None, actions: torch.Tensor | None = None
 ) -> tuple[TensorDict | None, torch.Tensor | None]:
     """rsl-rl-lib's `data_augmentation_func`: the originals, then their mirror images."""
+    import torch
+
     obs_aug = None if obs is None else torch.cat([obs, mirror_obs(obs)], dim=0)
     act_aug = None if actions is None else torch.cat([actions, mirror_actions(actions)], dim=0)
     return obs_aug, act_aug
 
 
+def mirror_obs_array(obs: np.ndarray) -> np.ndarray:
+    """Mirror image of actor observations (N, D) as a float32 array (history read from D)."""
+    history = (obs.shape[-1] - ARM_DIM) // FRAME_DIM
+    perm, sign = actor_map(history)
+    return (obs[:, perm] * sign).astype(np.float32)
+
+
+def mirror_actions_array(actions: np.ndarray) -> np.ndarray:
+    """Mirror image of leg actions (N, 12)."""
+    return (actions[:, ACTION_PERM] * ACTION_SIGN).astype(np.float32)
+
+
+def symmetrized(act: Any, obs: np.ndarray) -> np.ndarray:
+    """(act(obs) + mirror(act(mirror(obs)))) / 2: the left-right symmetric part of a policy,
+    which mirrors exactly (its `mirror_error` is 0). One call to `act` on both halves."""
+    n = obs.shape[0]
+    both = np.asarray(act(np.concatenate([obs.astype(np.float32), mirror_obs_array(obs)])))
+    return 0.5 * (both[:n] + mirror_actions_array(both[n:]))
+
+
 def mirror_error(act: Any, obs: np.ndarray) -> float:
     """RMS of act(mirror(obs)) - mirror(act(obs)) over actor observations (N, D), in action
     units: 0 for a symmetric policy. `act` maps an (N, D) float32 array to (N, 12) actions."""
-    history = (obs.shape[-1] - ARM_DIM) // FRAME_DIM
-    perm, sign = actor_map(history)
     a = np.asarray(act(obs.astype(np.float32)))
-    a_m = np.asarray(act((obs[:, perm] * sign).astype(np.float32)))
-    return float(np.sqrt(np.mean((a_m - a[:, ACTION_PERM] * ACTION_SIGN) ** 2)))
+    a_m = np.asarray(act(mirror_obs_array(obs)))
+    return float(np.sqrt(np.mean((a_m - mirror_actions_array(a)) ** 2)))

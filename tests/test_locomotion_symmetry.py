@@ -118,15 +118,20 @@ def test_mirroring_twice_is_the_identity_and_augment_appends_the_mirror() -> Non
         S.mirror_actions(torch.zeros(3, 11))
 
 
-def test_mirror_error_is_zero_for_a_mirror_symmetric_policy_only() -> None:
+def _linear_policy(seed: int, n_obs: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A random linear policy A (12, D), its mirror-symmetric part (P_act A_sym P_obs = A_sym)
+    and n_obs random actor observations, for a 5-frame history."""
     dim = 5 * FRAME_DIM + ARM_DIM
     perm, sign = S.actor_map(5)
     P_obs = np.eye(dim)[perm] * sign[:, None]
     P_act = np.eye(12)[S.ACTION_PERM] * S.ACTION_SIGN[:, None]
-    rng = np.random.default_rng(0)
+    rng = np.random.default_rng(seed)
     A = rng.normal(size=(12, dim)) * 0.1
-    A_sym = 0.5 * (A + P_act @ A @ P_obs)  # P_act A_sym P_obs = A_sym
-    obs = rng.normal(size=(64, dim)).astype(np.float32)
+    return A, 0.5 * (A + P_act @ A @ P_obs), rng.normal(size=(n_obs, dim)).astype(np.float32)
+
+
+def test_mirror_error_is_zero_for_a_mirror_symmetric_policy_only() -> None:
+    A, A_sym, obs = _linear_policy(0, 64)
     assert S.mirror_error(lambda o: o @ A_sym.T, obs) < 1e-5
     assert S.mirror_error(lambda o: o @ A.T, obs) > 0.1
 
@@ -167,16 +172,8 @@ def test_evaluation_reports_the_policy_mirror_error_and_the_side_of_each_fall() 
 
 
 def test_the_symmetrized_policy_is_the_symmetric_part_of_the_policy() -> None:
-    dim = 5 * FRAME_DIM + ARM_DIM
-    perm, sign = S.actor_map(5)
-    P_obs = np.eye(dim)[perm] * sign[:, None]
-    P_act = np.eye(12)[S.ACTION_PERM] * S.ACTION_SIGN[:, None]
-    rng = np.random.default_rng(1)
-    A = rng.normal(size=(12, dim)) * 0.1
-    obs = rng.normal(size=(16, dim)).astype(np.float32)
-    np.testing.assert_allclose(
-        S.symmetrized(lambda o: o @ A.T, obs), obs @ (0.5 * (A + P_act @ A @ P_obs)).T, atol=1e-5
-    )
+    A, A_sym, obs = _linear_policy(1, 16)
+    np.testing.assert_allclose(S.symmetrized(lambda o: o @ A.T, obs), obs @ A_sym.T, atol=1e-5)
     np.testing.assert_allclose(S.mirror_obs_array(S.mirror_obs_array(obs)), obs)
 
 

@@ -177,6 +177,25 @@ def test_leg_contact_time_constant_rules_the_foot_contacts_and_stiffens_the_grou
     assert sink_stiff < 0.5 * sink_default, (sink_stiff, sink_default)
 
 
+def test_the_default_leg_contact_time_constant_leaves_the_contacts_as_mujoco_has_them() -> None:
+    import mujoco
+
+    from binwalker.robot.assembly import RobotConfig, build_robot_spec
+
+    def legs(tc: float) -> tuple[np.ndarray, np.ndarray]:
+        m = build_robot_spec(RobotConfig(leg_contact_timeconst=tc)).compile()
+        names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in m.geom_bodyid]
+        sel = np.array([n.split("_")[0] in ("FL", "FR", "RL", "RR") for n in names])
+        sel &= (m.geom_contype | m.geom_conaffinity) > 0
+        return m.geom_priority[sel], m.geom_solref[sel]
+
+    prio, solref = legs(0.02)
+    assert len(prio) >= 16 and not prio.any()  # priority would hand litter contacts condim 3
+    np.testing.assert_array_equal(solref, np.tile([0.02, 1.0], (len(prio), 1)))
+    prio, solref = legs(0.01)
+    assert (prio == 1).all() and (solref[:, 0] == 0.01).all()
+
+
 def test_leg_contact_time_constant_below_two_physics_steps_is_refused() -> None:
     from binwalker.robot.assembly import RobotConfig, build_robot_spec
 

@@ -44,9 +44,9 @@ class RobotConfig:
     camera: CameraIntrinsics = field(default_factory=CameraIntrinsics)
     timestep: float = 0.002  # [s]; 500 Hz deployment physics
     # Time constant [s] of the legs' contacts (solref[0] of the hip, thigh, calf and foot geoms,
-    # which get contact priority 1 so that it, not the mean with the other geom's, rules). 0.02
-    # is MuJoCo's default and leaves foot-ground contacts as they were; with it standing feet
-    # sink 5-13 mm into the ground. Must be at least two physics steps.
+    # which then get contact priority 1 so that it, not the mean with the ground's, rules;
+    # `_set_leg_contacts`). 0.02 is MuJoCo's default and leaves the legs' contacts exactly as
+    # they were; with it standing feet sink 5-13 mm into the ground. At least two physics steps.
     leg_contact_timeconst: float = 0.02
 
 
@@ -97,12 +97,19 @@ def build_robot_spec(cfg: RobotConfig | None = None) -> mujoco.MjSpec:
     return spec
 
 
-def _set_leg_contacts(spec: mujoco.MjSpec, timeconst: float, timestep: float) -> None:
-    """Contact time constant and priority of the Aliengo leg geoms (everything but the trunk).
+MUJOCO_TIMECONST = 0.02  # [s] MuJoCo's default contact time constant (solref[0])
 
-    With priority 1 a leg's contact takes all its parameters from the leg geom: its solref, and
-    its friction (1.0, the deployment ground's; training randomises the feet's friction over a
-    ground of 0.2, so the foot's value ruled there already)."""
+
+def _set_leg_contacts(spec: mujoco.MjSpec, timeconst: float, timestep: float) -> None:
+    """Contact time constant of the Aliengo leg geoms (everything but the trunk).
+
+    At MuJoCo's default (0.02 s) the legs are left as the model has them. Otherwise they get
+    that solref and contact priority 1, so their value rules their contacts instead of the mean
+    with the other geom's (MuJoCo 4 has no solref mixing weight). Priority hands the contact's
+    other parameters to the leg too: against the ground nothing else changes (friction 1.0 on
+    both), but leg-cabinet contacts (both priority 1) take the larger friction, 1.0 instead of
+    the cabinet's 0.25, and litter under a foot loses its torsional and rolling friction (the
+    leg's condim 3)."""
     if not timeconst >= 2 * timestep:
         raise ValueError(
             f"leg_contact_timeconst {timeconst} s: expected at least twice the physics step "
@@ -114,8 +121,9 @@ def _set_leg_contacts(spec: mujoco.MjSpec, timeconst: float, timestep: float) ->
     n = 0
     for geom in spec.geoms:
         if geom.parent.name in leg_bodies and (geom.contype or geom.conaffinity):
-            geom.solref = [timeconst, 1.0]
-            geom.priority = 1
+            if timeconst != MUJOCO_TIMECONST:
+                geom.solref = [timeconst, 1.0]
+                geom.priority = 1
             n += 1
     if n == 0:
         raise RuntimeError("no colliding leg geoms found in the Aliengo model")

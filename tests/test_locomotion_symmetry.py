@@ -175,6 +175,8 @@ def test_the_symmetrized_policy_is_the_symmetric_part_of_the_policy() -> None:
     A, A_sym, obs = _linear_policy(1, 16)
     np.testing.assert_allclose(S.symmetrized(lambda o: o @ A.T, obs), obs @ A_sym.T, atol=1e-5)
     np.testing.assert_allclose(S.mirror_obs_array(S.mirror_obs_array(obs)), obs)
+    with pytest.raises(ValueError, match="cannot mirror 295 values: expected 238"):
+        S.mirror_obs_array(obs[:, :295])
 
 
 def test_a_symmetrized_shipped_policy_mirrors_exactly_and_walks(

@@ -15,6 +15,7 @@ with the legs (the mirrored trot is the same trot half a cycle later).
 
 from __future__ import annotations
 
+import functools
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -60,7 +61,10 @@ class _Map:
         perm = np.array(self.perm)
         if sorted(perm) != list(range(len(perm))):
             raise AssertionError("mirror map is not a permutation")
-        return perm, np.array(self.sign, dtype=np.float32)
+        sign = np.array(self.sign, dtype=np.float32)
+        perm.setflags(write=False)  # cached and shared by every caller
+        sign.setflags(write=False)
+        return perm, sign
 
 
 def _frame_map(m: _Map) -> _Map:
@@ -77,6 +81,7 @@ def _frame_map(m: _Map) -> _Map:
     return m
 
 
+@functools.cache
 def actor_map(history: int) -> tuple[np.ndarray, np.ndarray]:
     """(perm, sign) of the actor observation: `history` frames, then the arm joints."""
     m = _Map()
@@ -85,6 +90,7 @@ def actor_map(history: int) -> tuple[np.ndarray, np.ndarray]:
     return m.block(np.arange(ARM_DIM), ARM_SIGN).arrays()
 
 
+@functools.cache
 def critic_map() -> tuple[np.ndarray, np.ndarray]:
     """(perm, sign) of the critic observation (`LocomotionEnv._make_obs`)."""
     m = _frame_map(_Map())
@@ -100,11 +106,19 @@ def critic_map() -> tuple[np.ndarray, np.ndarray]:
 ACTION_PERM, ACTION_SIGN = LEG_PERM, LEG_SIGN.astype(np.float32)
 
 
-def _apply(x: torch.Tensor, perm: np.ndarray, sign: np.ndarray) -> torch.Tensor:
-    import torch
+def _actor_map_for(width: int) -> tuple[np.ndarray, np.ndarray]:
+    """The actor map for observations `width` values wide (the history read from the width)."""
+    return actor_map((width - ARM_DIM) // FRAME_DIM)
 
+
+def _apply(x: Any, perm: np.ndarray, sign: np.ndarray) -> Any:
+    """x[..., perm] * sign for a torch tensor, or as a float32 array for a numpy array."""
     if x.shape[-1] != len(perm):
         raise ValueError(f"cannot mirror {x.shape[-1]} values: expected {len(perm)}")
+    if isinstance(x, np.ndarray):
+        return (x[..., perm] * sign).astype(np.float32)
+    import torch
+
     return x[..., torch.as_tensor(perm)] * torch.as_tensor(sign, dtype=x.dtype)
 
 
@@ -116,8 +130,7 @@ def mirror_obs(obs: TensorDict) -> TensorDict:
     """Mirrored copy of an observation TensorDict with "policy" and "critic" groups."""
     from tensordict import TensorDict
 
-    history = (obs["policy"].shape[-1] - ARM_DIM) // FRAME_DIM
-    out = {"policy": _apply(obs["policy"], *actor_map(history))}
+    out = {"policy": _apply(obs["policy"], *_actor_map_for(obs["policy"].shape[-1]))}
     if "critic" in obs.keys():
         out["critic"] = _apply(obs["critic"], *critic_map())
     return TensorDict(out, batch_size=obs.batch_size)
@@ -136,14 +149,12 @@ def augment(
 
 def mirror_obs_array(obs: np.ndarray) -> np.ndarray:
     """Mirror image of actor observations (N, D) as a float32 array (history read from D)."""
-    history = (obs.shape[-1] - ARM_DIM) // FRAME_DIM
-    perm, sign = actor_map(history)
-    return (obs[:, perm] * sign).astype(np.float32)
+    return _apply(obs, *_actor_map_for(obs.shape[-1]))
 
 
 def mirror_actions_array(actions: np.ndarray) -> np.ndarray:
     """Mirror image of leg actions (N, 12)."""
-    return (actions[:, ACTION_PERM] * ACTION_SIGN).astype(np.float32)
+    return _apply(actions, ACTION_PERM, ACTION_SIGN)
 
 
 def symmetrized(act: Any, obs: np.ndarray) -> np.ndarray:

@@ -96,3 +96,32 @@ def test_the_cabinet_mechanism_never_collides_with_the_legs(part: str) -> None:
     sigs = set(int(s) for s in m.exclude_signature)
     for b in legs:
         assert ((min(body, b) << 16) + max(body, b)) in sigs
+
+
+def test_litter_in_the_basket_never_collides_with_a_hip() -> None:
+    """Outward abduction turns a rear hip up into the cabinet's rear corner (a simplification
+    of the real mounting); litter lying there was struck by the hip in locomotion episodes. The
+    item overlaps the hip capsule here, and still no contact between them is made."""
+    from binwalker.robot.assembly import RobotConfig, build_robot_spec
+    from binwalker.world.litter import add_litter
+
+    spec = build_robot_spec(RobotConfig(visual_meshes=False))
+    add_litter(spec, "can_330ml", "can", 0.0, 0.0, 0.0, ground_z=2.0)
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    hip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "RR_hip")
+    can = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "can")
+    hip_geom = next(g for g in range(m.ngeom) if m.geom_bodyid[g] == hip and m.geom_contype[g])
+    can_geom = next(g for g in range(m.ngeom) if m.geom_bodyid[g] == can)
+    jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "RR_hip_joint")
+    d.qpos[:] = m.qpos0
+    d.qpos[m.jnt_qposadr[jid]] = -0.5  # outward for a right leg: the capsule rises
+    mujoco.mj_forward(m, d)
+    free = m.jnt_qposadr[m.body_jntadr[can]]
+    d.qpos[free : free + 3] = d.geom_xpos[hip_geom] + [0.0, 0.0, 0.05]
+    mujoco.mj_forward(m, d)
+    fromto = np.zeros(6)
+    assert mujoco.mj_geomDistance(m, d, hip_geom, can_geom, 0.1, fromto) < 0.0  # overlapping
+    for i in range(d.ncon):
+        pair = {int(m.geom_bodyid[d.contact[i].geom1]), int(m.geom_bodyid[d.contact[i].geom2])}
+        assert pair != {hip, can}, "the can touches the rear-right hip"

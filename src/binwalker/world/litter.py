@@ -12,6 +12,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from binwalker.robot import constants as C
+
 LITTER_TYPES: tuple[str, ...] = (
     "bottle_500ml",
     "bottle_1500ml",
@@ -157,7 +159,24 @@ def add_litter(
     body.explicitinertial = True
     body.ipos = [0.0, 0.0, 0.0]
     body.inertia = list(_inertia(ls))
+    _exclude_hips(spec, name)
     return body
+
+
+def _exclude_hips(spec: mujoco.MjSpec, name: str) -> None:
+    """No contacts between the item and the robot's hips, when the spec has a robot.
+
+    Outward abduction turns a rear hip up into the cabinet's rear corner (capsule top 0.067 m
+    above the trunk origin at 0.2 rad, the basket floor at 0.074 m), a simplification of the
+    real mounting: the hips' contacts with the cabinet and its basket are filtered already. Litter
+    lying in the basket was struck by a hip in 8 of 50 flat and 16 of 50 pushed locomotion
+    episodes, up to 576 physics steps each (docs/benchmarks.md, Locomotion, twentieth session).
+    The hips ride 0.2-0.4 m above the ground, over the litter lying there.
+    """
+    if spec.body(C.HIP_BODY_NAMES[0]) is None:
+        return
+    for hip in C.HIP_BODY_NAMES:
+        spec.add_exclude(bodyname1=name, bodyname2=hip)
 
 
 def _inertia(ls: LitterSpec) -> tuple[float, float, float]:

@@ -195,3 +195,67 @@ def test_a_symmetrized_shipped_policy_mirrors_exactly_and_walks(
     r = evaluate(EvalConfig(episodes=1, episode_s=3.0, symmetrize=True))
     assert r["symmetrize"] and r["falls"] == 0 and r["mirror_error"] < 1e-5
     assert r["rmse"]["vx"] < 0.3
+
+
+def test_a_symmetric_actor_mirrors_exactly_trains_exports_and_imports(
+    tmp_path, robot_model: mujoco.MjModel
+) -> None:
+    """`--symmetry actor`: the actor is symmetric whatever its weights; it starts as the
+    symmetric part of the imported actor, exports as one (ONNX = torch), and its export seeds
+    a plain run again (the mirror maps are not weights)."""
+    import shutil
+
+    import yaml
+
+    from binwalker.locomotion.export import export_policy
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+    from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR
+    from binwalker.locomotion.train import EXPORT_CHECKPOINT, train
+
+    shipped = tmp_path / "shipped"
+    shutil.copytree(DEFAULT_POLICY_DIR, shipped, ignore=shutil.ignore_patterns(EXPORT_CHECKPOINT))
+    small = {"num_envs": 8, "randomization.num_model_variants": 2}
+    run = tmp_path / "run"
+    train(
+        run,
+        2,
+        init_from=shipped,
+        critic_warmup=1,
+        env_overrides=small,
+        symmetry="actor",
+        ppo_overrides={"save_interval": 1},
+    )
+    cfg = yaml.safe_load((run / "config.yaml").read_text())["ppo"]
+    assert cfg["actor"]["class_name"] == SYMMETRIC_ACTOR and "symmetry_cfg" not in cfg["algorithm"]
+    ckpts = sorted(run.glob("model_*.pt"), key=lambda p: int(p.stem.split("_")[1]))
+    first, last = tmp_path / "first", tmp_path / "last"
+    assert export_policy(ckpts[0], run, first)["onnx_vs_torch_max_abs_err"] <= 1e-5
+    assert export_policy(ckpts[-1], run, last)["onnx_vs_torch_max_abs_err"] <= 1e-5
+    idx = RobotIndex.from_model(robot_model)
+    obs = np.concatenate(
+        [
+            LocomotionPolicy(robot_model, idx).observe(_random_state(robot_model, idx, s))
+            for s in range(4)
+        ]
+    )
+    sym_shipped = LocomotionPolicy(robot_model, idx, symmetrize=True)
+    at_start = LocomotionPolicy(robot_model, idx, first)
+    np.testing.assert_allclose(at_start.act(obs), sym_shipped.act(obs), atol=1e-5)
+    trained = LocomotionPolicy(robot_model, idx, last)
+    assert S.mirror_error(trained.act, obs) < 1e-5
+    from binwalker.locomotion.config import make_ppo_cfg
+    from binwalker.locomotion.symmetric_model import SymmetricMLPModel
+
+    actor_cfg = {k: v for k, v in make_ppo_cfg()["actor"].items() if k != "class_name"}
+    with pytest.raises(ValueError, match="no actor observation is 100 values wide"):
+        SymmetricMLPModel(
+            TensorDict({"policy": torch.zeros(1, 100)}, batch_size=[1]),
+            {"actor": ["policy"]},
+            "actor",
+            12,
+            **actor_cfg,
+        )
+    plain = tmp_path / "plain"
+    shutil.copytree(last, tmp_path / "seed", ignore=shutil.ignore_patterns(EXPORT_CHECKPOINT))
+    train(plain, 1, init_from=tmp_path / "seed", critic_warmup=1, env_overrides=small)
+    assert (plain / "config.yaml").is_file() and list(plain.glob("model_*.pt"))

@@ -113,10 +113,11 @@ def register(groups: dict[str, Any]) -> None:
     )
     p.add_argument(
         "--symmetry",
-        choices=("log", "augment", "mirror-loss"),  # train.SYMMETRY_MODES (imports torch)
+        choices=("log", "augment", "mirror-loss", "actor"),  # train.SYMMETRY_MODES (torch)
         default=None,
         help="left-right mirror symmetry of a new run: augment (mirrored samples in every PPO"
-        " mini-batch), mirror-loss, or log (only log the mirror loss); default off",
+        " mini-batch), mirror-loss, log (only log the mirror loss), or actor (an actor"
+        " symmetric by construction); default off",
     )
     p.add_argument(
         "--mirror-loss-coef", type=float, default=1.0, help="with --symmetry mirror-loss"

@@ -20,16 +20,22 @@ from binwalker.locomotion.observation import actor_obs_dim
 
 
 def load_actor(checkpoint: Path, run_config: dict[str, Any]) -> torch.nn.Module:
-    """Rebuild the rsl-rl actor from its config and load the checkpoint's weights."""
+    """Rebuild the rsl-rl actor from its config (its class: `MLPModel`, or the symmetric
+    actor of `--symmetry actor`) and load the checkpoint's weights."""
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
+
+    from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR, SymmetricMLPModel
 
     env = run_config["env"]
     dim = actor_obs_dim(int(env["history"]))
     actor_cfg = dict(run_config["ppo"]["actor"])
-    actor_cfg.pop("class_name")
+    classes = {"MLPModel": MLPModel, SYMMETRIC_ACTOR: SymmetricMLPModel}
+    name = actor_cfg.pop("class_name")
+    if name not in classes:
+        raise ValueError(f"actor class {name!r} unknown; expected one of {sorted(classes)}")
     obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
-    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    actor = classes[name](obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)
     if "actor_state_dict" not in state:
         raise KeyError(f"{checkpoint} has no 'actor_state_dict': not an rsl-rl PPO checkpoint")

@@ -106,7 +106,7 @@ def critic_map() -> tuple[np.ndarray, np.ndarray]:
 ACTION_PERM, ACTION_SIGN = LEG_PERM, LEG_SIGN.astype(np.float32)
 
 
-def _actor_map_for(width: int) -> tuple[np.ndarray, np.ndarray]:
+def actor_map_for(width: int) -> tuple[np.ndarray, np.ndarray]:
     """The actor map for observations `width` values wide (the history read from the width)."""
     return actor_map((width - ARM_DIM) // FRAME_DIM)
 
@@ -130,7 +130,7 @@ def mirror_obs(obs: TensorDict) -> TensorDict:
     """Mirrored copy of an observation TensorDict with "policy" and "critic" groups."""
     from tensordict import TensorDict
 
-    out = {"policy": _apply(obs["policy"], *_actor_map_for(obs["policy"].shape[-1]))}
+    out = {"policy": _apply(obs["policy"], *actor_map_for(obs["policy"].shape[-1]))}
     if "critic" in obs.keys():
         out["critic"] = _apply(obs["critic"], *critic_map())
     return TensorDict(out, batch_size=obs.batch_size)
@@ -149,7 +149,7 @@ def augment(
 
 def mirror_obs_array(obs: np.ndarray) -> np.ndarray:
     """Mirror image of actor observations (N, D) as a float32 array (history read from D)."""
-    return _apply(obs, *_actor_map_for(obs.shape[-1]))
+    return _apply(obs, *actor_map_for(obs.shape[-1]))
 
 
 def mirror_actions_array(actions: np.ndarray) -> np.ndarray:

@@ -92,7 +92,8 @@ def init_actor_from_export(runner: Any, folder: Path) -> int:
     The action noise stays the new run's (`init_std` x `--init-std-scale`).
     """
     exported = torch.jit.load(str(folder / "policy.pt"), map_location="cpu")
-    source = exported.state_dict()
+    # a symmetric actor's export also holds its mirror maps, which every actor rebuilds itself
+    source = {k: v for k, v in exported.state_dict().items() if not k.startswith("mirror_")}
     actor = runner.alg.actor
     target = actor.state_dict()
     missing = [k for k in source if k not in target]
@@ -198,7 +199,7 @@ def _keep_curriculum(
     runner.save = save_with_levels
 
 
-SYMMETRY_MODES = ("log", "augment", "mirror-loss")
+SYMMETRY_MODES = ("log", "augment", "mirror-loss", "actor")
 
 
 def symmetry_cfg(mode: str, mirror_loss_coef: float = 1.0) -> dict[str, Any]:
@@ -249,7 +250,8 @@ def train(
     symmetry: left-right mirror symmetry of a new run (`locomotion.symmetry`, rsl-rl-lib's
         symmetry extension): "augment" adds the mirrored samples to every PPO mini-batch,
         "mirror-loss" adds mirror_loss_coef times the mirror loss, "log" only logs that loss
-        (Loss/symmetry); None: off.
+        (Loss/symmetry), "actor" makes the actor symmetric by construction
+        (`locomotion.symmetric_model`: no mirrored samples); None: off.
     start_level: rough terrain only; spread the robots uniformly over curriculum rows
         0..start_level instead of starting them all on row 0 (or on the rows saved with the
         run, which `resume` restores otherwise).
@@ -281,7 +283,11 @@ def train(
             env_cfg = apply_env_overrides(env_cfg, env_overrides)
         if ppo_overrides:
             ppo_cfg = apply_ppo_overrides(ppo_cfg, ppo_overrides)
-        if symmetry is not None:
+        if symmetry == "actor":  # an actor symmetric by construction
+            from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR
+
+            ppo_cfg["actor"]["class_name"] = SYMMETRIC_ACTOR
+        elif symmetry is not None:
             ppo_cfg["algorithm"]["symmetry_cfg"] = symmetry_cfg(symmetry, mirror_loss_coef)
         for key, value in (reward_overrides or {}).items():
             if key not in env_cfg.rewards:

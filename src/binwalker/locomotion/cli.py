@@ -113,7 +113,7 @@ def register(groups: dict[str, Any]) -> None:
     )
     p.add_argument(
         "--symmetry",
-        choices=("log", "augment", "mirror-loss", "actor"),  # train.SYMMETRY_MODES (torch)
+        choices=("log", "augment", "mirror-loss", "actor"),  # train.EXTENSION_MODES + actor
         default=None,
         help="left-right mirror symmetry of a new run: augment (mirrored samples in every PPO"
         " mini-batch), mirror-loss, log (only log the mirror loss), or actor (an actor"

@@ -35,31 +35,35 @@ from binwalker.locomotion.symmetry import ACTION_PERM, ACTION_SIGN, actor_map_fo
 SYMMETRIC_ACTOR = "binwalker.locomotion.symmetric_model:SymmetricMLPModel"
 
 
-def _register_maps(module: nn.Module, obs_dim: int) -> None:
-    perm, sign = actor_map_for(obs_dim)
-    if len(perm) != obs_dim:
-        raise ValueError(f"no actor observation is {obs_dim} values wide (mirror map: {len(perm)})")
-    for name, value in (
-        ("mirror_obs_perm", torch.tensor(perm, dtype=torch.long)),
-        ("mirror_obs_sign", torch.tensor(sign, dtype=torch.float32)),
-        ("mirror_act_perm", torch.tensor(ACTION_PERM, dtype=torch.long)),
-        ("mirror_act_sign", torch.tensor(ACTION_SIGN, dtype=torch.float32)),
-    ):
-        module.register_buffer(name, value, persistent=False)
+# the mirror maps each symmetric module holds (non-persistent buffers; a TorchScript export
+# saves them with its weights, and `train.init_actor_from_export` leaves them out)
+MIRROR_BUFFERS = ("mirror_obs_perm", "mirror_obs_sign", "mirror_act_perm", "mirror_act_sign")
 
 
-def _mirrored(x: torch.Tensor, perm: torch.Tensor, sign: torch.Tensor) -> torch.Tensor:
-    return x.index_select(-1, perm) * sign
+class _SymmetricMean:
+    """The symmetric mean, shared by the training actor and its export: the host module has
+    `obs_normalizer`, `mlp` and the `MIRROR_BUFFERS` (`_register_maps`)."""
+
+    def _register_maps(self, obs_dim: int) -> None:
+        perm, sign = actor_map_for(obs_dim)
+        if len(perm) != obs_dim:
+            raise ValueError(
+                f"no actor observation is {obs_dim} values wide (mirror map: {len(perm)})"
+            )
+        values = (perm, sign, ACTION_PERM, ACTION_SIGN)
+        for name, value in zip(MIRROR_BUFFERS, values, strict=True):
+            dtype = torch.long if name.endswith("perm") else torch.float32
+            self.register_buffer(name, torch.tensor(value, dtype=dtype), persistent=False)
+
+    def symmetric_mean(self, x: torch.Tensor) -> torch.Tensor:
+        """(f(x) + M_a f(M_o x)) / 2 for raw (un-normalised) actor observations x (N, D)."""
+        a = self.mlp(self.obs_normalizer(x))
+        xm = x.index_select(-1, self.mirror_obs_perm) * self.mirror_obs_sign
+        b = self.mlp(self.obs_normalizer(xm))
+        return 0.5 * (a + b.index_select(-1, self.mirror_act_perm) * self.mirror_act_sign)
 
 
-def _average(
-    a: torch.Tensor, b: torch.Tensor, perm: torch.Tensor, sign: torch.Tensor
-) -> torch.Tensor:
-    """(a + M b) / 2: an action and the mirror image of the mirrored observation's action."""
-    return 0.5 * (a + _mirrored(b, perm, sign))
-
-
-class SymmetricMLPModel(MLPModel):
+class SymmetricMLPModel(_SymmetricMean, MLPModel):
     """`MLPModel` whose output (the Gaussian's mean) is the symmetric part of its MLP."""
 
     def __init__(
@@ -70,14 +74,7 @@ class SymmetricMLPModel(MLPModel):
             raise ValueError(f"a symmetric actor has {len(ACTION_PERM)} outputs, got {output_dim}")
         if self.distribution is not None and self.distribution.input_dim != output_dim:
             raise ValueError("a symmetric actor needs a state-independent action noise")
-        _register_maps(self, self.obs_dim)
-
-    def symmetric_output(self, x: torch.Tensor) -> torch.Tensor:
-        """(f(x) + M_a f(M_o x)) / 2 for raw (un-normalised) actor observations x (N, D)."""
-        b = self.mlp(self.obs_normalizer(_mirrored(x, self.mirror_obs_perm, self.mirror_obs_sign)))
-        return _average(
-            self.mlp(self.obs_normalizer(x)), b, self.mirror_act_perm, self.mirror_act_sign
-        )
+        self._register_maps(self.obs_dim)
 
     def forward(
         self,
@@ -87,7 +84,7 @@ class SymmetricMLPModel(MLPModel):
         stochastic_output: bool = False,
     ) -> torch.Tensor:
         obs = unpad_trajectories(obs, masks) if masks is not None else obs
-        out = self.symmetric_output(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
+        out = self.symmetric_mean(torch.cat([obs[g] for g in self.obs_groups], dim=-1))
         if self.distribution is not None:
             if stochastic_output:
                 self.distribution.update(out)
@@ -102,7 +99,7 @@ class SymmetricMLPModel(MLPModel):
         return _SymmetricExport(self)
 
 
-class _SymmetricExport(nn.Module):
+class _SymmetricExport(_SymmetricMean, nn.Module):
     """Deterministic symmetric actor for TorchScript and ONNX (normaliser inside)."""
 
     is_recurrent: bool = False
@@ -112,13 +109,10 @@ class _SymmetricExport(nn.Module):
         self.obs_normalizer = copy.deepcopy(model.obs_normalizer)
         self.mlp = copy.deepcopy(model.mlp)
         self.input_size = model.obs_dim
-        _register_maps(self, model.obs_dim)
+        self._register_maps(model.obs_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        b = self.mlp(self.obs_normalizer(_mirrored(x, self.mirror_obs_perm, self.mirror_obs_sign)))
-        return _average(
-            self.mlp(self.obs_normalizer(x)), b, self.mirror_act_perm, self.mirror_act_sign
-        )
+        return self.symmetric_mean(x)
 
     @torch.jit.export
     def reset(self) -> None:

@@ -91,9 +91,11 @@ def init_actor_from_export(runner: Any, folder: Path) -> int:
     Returns the iteration the exported policy was trained to (0 when its report lacks it).
     The action noise stays the new run's (`init_std` x `--init-std-scale`).
     """
+    from binwalker.locomotion.symmetric_model import MIRROR_BUFFERS
+
     exported = torch.jit.load(str(folder / "policy.pt"), map_location="cpu")
     # a symmetric actor's export also holds its mirror maps, which every actor rebuilds itself
-    source = {k: v for k, v in exported.state_dict().items() if not k.startswith("mirror_")}
+    source = {k: v for k, v in exported.state_dict().items() if k not in MIRROR_BUFFERS}
     actor = runner.alg.actor
     target = actor.state_dict()
     missing = [k for k in source if k not in target]
@@ -199,13 +201,14 @@ def _keep_curriculum(
     runner.save = save_with_levels
 
 
-SYMMETRY_MODES = ("log", "augment", "mirror-loss", "actor")
+# rsl-rl-lib's symmetry extension; `train(symmetry="actor")` sets the actor class instead
+EXTENSION_MODES = ("log", "augment", "mirror-loss")
 
 
 def symmetry_cfg(mode: str, mirror_loss_coef: float = 1.0) -> dict[str, Any]:
     """rsl-rl-lib `symmetry_cfg` for PPO with the mirror maps of `locomotion.symmetry`."""
-    if mode not in SYMMETRY_MODES:
-        raise ValueError(f"symmetry {mode!r} unknown; expected one of {SYMMETRY_MODES}")
+    if mode not in EXTENSION_MODES:
+        raise ValueError(f"symmetry {mode!r} unknown; expected one of {EXTENSION_MODES}")
     if not mirror_loss_coef >= 0:
         raise ValueError(f"mirror_loss_coef must be >= 0, got {mirror_loss_coef}")
     return {

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -18,3 +19,32 @@ def robot_model() -> mujoco.MjModel:
     spec = build_robot_spec(RobotConfig(visual_meshes=False))
     spec.worldbody.add_geom(type=mujoco.mjtGeom.mjGEOM_PLANE, size=[5, 5, 0.1])
     return spec.compile()
+
+
+@pytest.fixture(scope="session")
+def shipped_network_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run folder whose checkpoint holds the shipped policy's network (its weights are
+    those of the exported TorchScript module, less the mirror maps) with the shipped config."""
+    import shutil
+
+    import torch
+    import yaml
+    from rsl_rl.models import MLPModel
+    from tensordict import TensorDict
+
+    from binwalker.locomotion.observation import actor_obs_dim
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+    from binwalker.locomotion.symmetric_model import MIRROR_BUFFERS
+
+    run = tmp_path_factory.mktemp("shipped_network")
+    shutil.copy(DEFAULT_POLICY_DIR / "config.yaml", run / "config.yaml")
+    config = yaml.safe_load((run / "config.yaml").read_text())
+    actor_cfg = {k: v for k, v in config["ppo"]["actor"].items() if k != "class_name"}
+    dim = actor_obs_dim(config["env"]["history"])
+    obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
+    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    shipped = torch.jit.load(str(DEFAULT_POLICY_DIR / "policy.pt")).state_dict()
+    weights = {k: v for k, v in shipped.items() if k not in MIRROR_BUFFERS}
+    actor.load_state_dict({**actor.state_dict(), **weights})
+    torch.save({"actor_state_dict": actor.state_dict()}, run / "model_7.pt")
+    return run / "model_7.pt"

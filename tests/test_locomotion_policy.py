@@ -65,6 +65,12 @@ def test_batched_evaluation_reports_falls_and_tracking() -> None:
     assert set(r["turn_in_place"]) == {"samples", "wz_rmse", "rate_ratio_median"}
     assert set(r["rmse_clear_of_falls"]) == set(r["rmse"]) and r["fall_lead_s"] == 1.0
     assert evaluate_batched(robots=4, seconds=0.4, settle_s=0.2, arm="reach")["arm"] == "reach"
+    quiet = evaluate_batched(robots=4, seconds=0.4, settle_s=0.2, obs_noise=0.0)
+    noisy = evaluate_batched(robots=4, seconds=0.4, settle_s=0.2)
+    assert quiet["obs_noise"] == 0.0 and noisy["obs_noise"] > 0
+    assert quiet["rmse"] != noisy["rmse"]  # same seed and draws: only the noise differs
+    with pytest.raises(ValueError, match="obs_noise must be >= 0"):
+        evaluate_batched(robots=4, seconds=0.4, obs_noise=-1.0)
 
 
 def test_tracking_clear_of_falls_leaves_out_the_steps_before_a_fall() -> None:
@@ -107,31 +113,14 @@ def test_batched_evaluation_can_take_its_conditions_from_another_policy(tmp_path
         evaluate_batched(other, robots=2, seconds=0.2, conditions_of=tmp_path)
 
 
-def test_a_run_checkpoint_scores_as_the_policy_exported_from_it(tmp_path: Path) -> None:
-    import shutil
-
-    import torch
-    import yaml
-    from rsl_rl.models import MLPModel
-    from tensordict import TensorDict
-
+def test_a_run_checkpoint_scores_as_the_policy_exported_from_it(
+    tmp_path: Path, shipped_network_checkpoint: Path
+) -> None:
     from binwalker.locomotion.batch_eval import score_policies
-    from binwalker.locomotion.observation import actor_obs_dim
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
 
     # a run folder whose checkpoint holds the shipped actor, with the shipped run config
-    run = tmp_path / "run"
-    run.mkdir()
-    shutil.copy(DEFAULT_POLICY_DIR / "config.yaml", run / "config.yaml")
-    config = yaml.safe_load((run / "config.yaml").read_text())
-    actor_cfg = dict(config["ppo"]["actor"])
-    actor_cfg.pop("class_name")
-    dim = actor_obs_dim(config["env"]["history"])
-    obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
-    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
-    shipped = torch.jit.load(str(DEFAULT_POLICY_DIR / "policy.pt")).state_dict()
-    actor.load_state_dict({**actor.state_dict(), **shipped})
-    torch.save({"actor_state_dict": actor.state_dict()}, run / "model_7.pt")
+    run = shipped_network_checkpoint.parent
 
     kwargs = dict(robots=2, seconds=0.4, settle_s=0.1, seed=3)
     folder, ckpt = score_policies([DEFAULT_POLICY_DIR, run / "model_7.pt"], **kwargs)

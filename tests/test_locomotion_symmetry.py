@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import mujoco
 import numpy as np
 import pytest
@@ -159,6 +161,22 @@ def test_training_with_mirror_augmentation_logs_the_mirror_loss(tmp_path) -> Non
         symmetry_cfg("both")
 
 
+@pytest.fixture(scope="module")
+def plain_network(
+    tmp_path_factory: pytest.TempPathFactory, shipped_network_checkpoint: Path
+) -> Path:
+    """The shipped policy's network as trained (`binwalker export --plain`): the shipped
+    policy is its symmetric part."""
+    from binwalker.locomotion.export import export_policy
+
+    ckpt = shipped_network_checkpoint
+    out = tmp_path_factory.mktemp("plain")
+    info = export_policy(ckpt, ckpt.parent, out, symmetric=False)
+    assert info["actor_class"] == "MLPModel" and info["onnx_vs_torch_max_abs_err"] <= 1e-5
+    assert info["trained_actor_class"] != "MLPModel"  # the shipped config names the symmetric
+    return out
+
+
 def test_evaluation_reports_the_policy_mirror_error_and_the_side_of_each_fall() -> None:
     from binwalker.locomotion.evaluate import EvalConfig, evaluate, falls_by_side
 
@@ -167,8 +185,8 @@ def test_evaluation_reports_the_policy_mirror_error_and_the_side_of_each_fall() 
     r = evaluate(EvalConfig(episodes=1, episode_s=2.0))
     assert r["falls_by_side"] == {"left": 0, "right": 0, "other": 0}
     assert r["mirror_samples"] == 10
-    # in action units; 0 only for a mirror-symmetric policy
-    assert np.isfinite(r["mirror_error"]) and r["mirror_error"] > 0.0
+    # in action units; the shipped policy is symmetric (its network is not: the next test)
+    assert 0.0 <= r["mirror_error"] < 1e-5
 
 
 def test_the_symmetrized_policy_is_the_symmetric_part_of_the_policy() -> None:
@@ -179,21 +197,41 @@ def test_the_symmetrized_policy_is_the_symmetric_part_of_the_policy() -> None:
         S.mirror_obs_array(obs[:, :295])
 
 
-def test_a_symmetrized_shipped_policy_mirrors_exactly_and_walks(
-    robot_model: mujoco.MjModel,
+def test_the_shipped_policy_is_its_networks_symmetric_part_and_walks(
+    robot_model: mujoco.MjModel, plain_network: Path
 ) -> None:
     from binwalker.locomotion.evaluate import EvalConfig, evaluate
 
     idx = RobotIndex.from_model(robot_model)
-    pol, sym = (
+    shipped, net, sym = (
         LocomotionPolicy(robot_model, idx),
-        LocomotionPolicy(robot_model, idx, symmetrize=True),
+        LocomotionPolicy(robot_model, idx, plain_network),
+        LocomotionPolicy(robot_model, idx, plain_network, symmetrize=True),
     )
-    obs = np.concatenate([pol.observe(_random_state(robot_model, idx, s)) for s in range(4)])
-    assert S.mirror_error(sym.act, obs) < 1e-5 < 0.1 < S.mirror_error(pol.act, obs)
-    assert np.abs(sym.act(obs) - pol.act(obs)).max() > 0.05
-    r = evaluate(EvalConfig(episodes=1, episode_s=3.0, symmetrize=True))
-    assert r["symmetrize"] and r["falls"] == 0 and r["mirror_error"] < 1e-5
+    obs = np.concatenate([net.observe(_random_state(robot_model, idx, s)) for s in range(4)])
+    assert S.mirror_error(shipped.act, obs) < 1e-5 < 0.1 < S.mirror_error(net.act, obs)
+    assert S.mirror_error(sym.act, obs) < 1e-5
+    np.testing.assert_allclose(shipped.act(obs), sym.act(obs), atol=1e-5)
+    assert np.abs(shipped.act(obs) - net.act(obs)).max() > 0.05
+    # symmetrizing a symmetric policy changes nothing
+    again = LocomotionPolicy(robot_model, idx, symmetrize=True)
+    np.testing.assert_allclose(again.act(obs), shipped.act(obs), atol=1e-5)
+    # `binwalker export --symmetric` of the network gives the shipped policy back
+    from binwalker.locomotion.export import export_policy
+    from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR
+
+    run = plain_network / "run"
+    run.mkdir()
+    (run / "config.yaml").write_text((plain_network / "config.yaml").read_text())
+    (run / "model_1.pt").write_bytes((plain_network / "checkpoint.pt").read_bytes())
+    info = export_policy(run / "model_1.pt", run, plain_network / "sym", symmetric=True)
+    assert info["actor_class"] == SYMMETRIC_ACTOR and info["trained_actor_class"] == "MLPModel"
+    remade = LocomotionPolicy(robot_model, idx, plain_network / "sym")
+    np.testing.assert_allclose(remade.act(obs), shipped.act(obs), atol=1e-5)
+    with pytest.raises(ValueError, match="export into the run folder itself"):
+        export_policy(run / "model_1.pt", run, run, symmetric=True)
+    r = evaluate(EvalConfig(episodes=1, episode_s=3.0))
+    assert not r["symmetrize"] and r["falls"] == 0 and r["mirror_error"] < 1e-5
     assert r["rmse"]["vx"] < 0.3
 
 

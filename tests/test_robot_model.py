@@ -175,9 +175,14 @@ def test_leg_contact_time_constant_rules_the_foot_contacts_and_stiffens_the_grou
     sink_stiff = np.mean([depth for _, _, depth in stiff])
     assert sink_default > 0.004, f"feet sink {sink_default * 1000:.1f} mm at 0.02 s"
     assert sink_stiff < 0.5 * sink_default, (sink_stiff, sink_default)
+    # the deployed robot's feet stand on the stiffer contacts: a few mm, as rubber on hard ground
+    from binwalker.robot.assembly import RobotConfig
+
+    deployed = _standing_foot_contacts(RobotConfig().leg_contact_timeconst)
+    assert np.mean([depth for _, _, depth in deployed]) < 0.005
 
 
-def test_the_default_leg_contact_time_constant_leaves_the_contacts_as_mujoco_has_them() -> None:
+def test_mujocos_leg_contact_time_constant_leaves_the_contacts_as_mujoco_has_them() -> None:
     import mujoco
 
     from binwalker.robot.assembly import RobotConfig, build_robot_spec

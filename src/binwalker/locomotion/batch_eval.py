@@ -57,6 +57,7 @@ def evaluate_batched(
     friction: float | None = None,
     conditions_of: Path | None = None,
     fall_lead_s: float = 1.0,
+    obs_noise: float | None = None,
 ) -> dict[str, Any]:
     """`arm`: "random" (uniform inside the joint limits, as the paper's evaluation), "rest"
     (the pose the mission walks in) or "reach" (uniform among the poses whose arm centre of
@@ -68,7 +69,9 @@ def evaluate_batched(
     the training range. `conditions_of`: a policy folder whose config gives the command ranges
     and the randomization (friction, masses, pushes, ...) instead of the evaluated policy's
     own, so that policies trained under different ranges are scored under the same conditions
-    (e.g. a fine-tuned stage against the shipped policy)."""
+    (e.g. a fine-tuned stage against the shipped policy). `obs_noise`: the observation noise
+    scale instead of the config's (`randomization.obs_noise`; 0: the noise-free observations of
+    the deployment robot, where policies that lean on the noise lose)."""
     import onnxruntime as ort
     import torch
 
@@ -87,6 +90,8 @@ def evaluate_batched(
         raise ValueError(f"command_scale must be in (0, 1], got {command_scale}")
     if friction is not None and not friction > 0:
         raise ValueError(f"friction must be > 0, got {friction}")
+    if obs_noise is not None and not obs_noise >= 0:
+        raise ValueError(f"obs_noise must be >= 0 (a scale of the training noise), got {obs_noise}")
     torch.set_num_threads(1)
     t_wall = time.perf_counter()
     cfg = read_env_config(cfg_path)
@@ -108,6 +113,8 @@ def evaluate_batched(
     rnd.arm_rest_fraction, rnd.arm_reach_fraction, rnd.arm_clear_of_robot = ARM_MODES[arm]
     if friction is not None:
         rnd.friction = (friction, friction)
+    if obs_noise is not None:
+        rnd.obs_noise = obs_noise
     cm = cfg.commands
     cm.vx, cm.vy, cm.wz = (tuple(command_scale * v for v in r) for r in (cm.vx, cm.vy, cm.wz))
     env = LocomotionEnv(cfg)
@@ -172,6 +179,7 @@ def evaluate_batched(
         "arm": arm,
         "command_scale": command_scale,
         "friction": list(cfg.randomization.friction),
+        "obs_noise": cfg.randomization.obs_noise,
         "pushes": _push_text(cfg.randomization),
         "policy_dir": str(policy_dir),
         "conditions_of": str(conditions_of or policy_dir),

@@ -164,7 +164,11 @@ def _export(args: argparse.Namespace) -> int:
         want = args.checkpoint or "model_*.pt"
         print(f"error: no checkpoint found (looked for {want} in {run_dir})")
         return 2
-    info = export_policy(ckpt, run_dir, Path(args.out))
+    try:
+        info = export_policy(ckpt, run_dir, Path(args.out), symmetric=args.symmetric)
+    except (FileNotFoundError, ValueError, KeyError) as exc:
+        print(f"error: {exc}")
+        return 2
     print(json.dumps(info, indent=2))
     return 0
 
@@ -237,6 +241,23 @@ def _register_more(groups: dict[str, Any]) -> None:
         "--checkpoint", default=None, help="model_<it>.pt in --run-dir, or a path (default: newest)"
     )
     p.add_argument("--out", default="src/binwalker/assets/locomotion")
+    form = p.add_mutually_exclusive_group()
+    form.add_argument(
+        "--symmetric",
+        dest="symmetric",
+        action="store_const",
+        const=True,
+        default=None,
+        help="export the actor's left-right symmetric part (the mean of its action and the"
+        " mirrored action for the mirrored observation), as --symmetrize acts",
+    )
+    form.add_argument(
+        "--plain",
+        dest="symmetric",
+        action="store_const",
+        const=False,
+        help="export the plain network of a symmetric actor (e.g. the shipped checkpoint.pt)",
+    )
     p.set_defaults(func=_export)
 
     p = groups["eval"].add_parser("locomotion", help="evaluate the policy (500 Hz sim-to-sim)")
@@ -352,6 +373,14 @@ def _register_more(groups: dict[str, Any]) -> None:
     p.add_argument(
         "--friction", type=float, default=None, help="one ground friction (default: the range)"
     )
+    p.add_argument(
+        "--obs-noise",
+        type=float,
+        default=None,
+        metavar="SCALE",
+        help="observation noise scale (default: the config's randomization.obs_noise; 0 gives"
+        " the deployment robot's noise-free observations)",
+    )
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=_eval_batch)
 
@@ -374,6 +403,7 @@ def _eval_batch(args: argparse.Namespace) -> int:
             command_scale=args.command_scale,
             friction=args.friction,
             conditions_of=Path(args.conditions_of) if args.conditions_of else None,
+            obs_noise=args.obs_noise,
         )
     except (FileNotFoundError, ValueError, KeyError) as exc:
         print(f"error: {exc}")

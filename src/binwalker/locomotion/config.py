@@ -147,7 +147,8 @@ class LocomotionEnvConfig:
     leg_kp: float = 50.0
     leg_kd: float = 2.0
     # the legs' contact time constant [s] (RobotConfig.leg_contact_timeconst); 0.02 = MuJoCo's
-    # default. The deployment robot's value must match the policy's.
+    # default, on which the shipped policy was trained. The deployment robot's legs are stiffer
+    # (0.01 s): the shipped policy falls less on them (docs/benchmarks.md, Locomotion).
     leg_contact_timeconst: float = 0.02
     nominal_height: float = 0.35  # [m]
     max_tilt_rad: float = 1.0  # terminate beyond this roll/pitch

@@ -44,12 +44,27 @@ def load_actor(checkpoint: Path, run_config: dict[str, Any]) -> torch.nn.Module:
     return actor
 
 
-def export_policy(checkpoint: Path, run_dir: Path, out_dir: Path) -> dict[str, Any]:
-    """Write policy.onnx and policy.pt (normaliser included) plus the run config to `out_dir`."""
+def export_policy(
+    checkpoint: Path, run_dir: Path, out_dir: Path, symmetric: bool | None = None
+) -> dict[str, Any]:
+    """Write policy.onnx and policy.pt (normaliser included) plus the run config to `out_dir`.
+
+    `symmetric`: None exports the actor class the run config names. True exports the actor's
+    left-right symmetric part, (f(o) + M_a f(M_o o)) / 2 (`symmetric_model.SymmetricMLPModel`,
+    which loads a plain actor's weights unchanged); False the plain network f itself (the same
+    weights of a symmetric actor, without the mirror). The written config.yaml names the
+    exported class. `out_dir` may not be `run_dir` (the files are copied from it)."""
+    from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR
+
     config_path = run_dir / "config.yaml"
     if not config_path.is_file():
         raise FileNotFoundError(f"{config_path} not found: export needs the run's config.yaml")
+    if out_dir.resolve() == run_dir.resolve():
+        raise ValueError(f"export into the run folder itself ({out_dir}): choose another --out")
     run_config = yaml.safe_load(config_path.read_text())
+    source_class = run_config["ppo"]["actor"]["class_name"]
+    if symmetric is not None:
+        run_config["ppo"]["actor"]["class_name"] = SYMMETRIC_ACTOR if symmetric else "MLPModel"
     actor = load_actor(checkpoint, run_config)
     out_dir.mkdir(parents=True, exist_ok=True)
     onnx_module = actor.as_onnx().to("cpu").eval()
@@ -67,7 +82,10 @@ def export_policy(checkpoint: Path, run_dir: Path, out_dir: Path) -> dict[str, A
     )
     jit_module = torch.jit.script(actor.as_jit().to("cpu").eval())
     jit_module.save(str(out_dir / "policy.pt"))
-    shutil.copy(config_path, out_dir / "config.yaml")
+    if run_config["ppo"]["actor"]["class_name"] != source_class:
+        (out_dir / "config.yaml").write_text(yaml.safe_dump(run_config, sort_keys=False))
+    else:
+        shutil.copy(config_path, out_dir / "config.yaml")
     # the whole run state (critic and optimizer too): `train locomotion --init-from OUT_DIR`
     # goes on from it; loaded with torch's safe loader
     shutil.copy(checkpoint, out_dir / "checkpoint.pt")
@@ -79,6 +97,8 @@ def export_policy(checkpoint: Path, run_dir: Path, out_dir: Path) -> dict[str, A
         "checkpoint": str(checkpoint),
         "out_dir": str(out_dir),
         "onnx_vs_torch_max_abs_err": max_err,
+        "actor_class": run_config["ppo"]["actor"]["class_name"],
+        "trained_actor_class": source_class,
     }
     (out_dir / "export.json").write_text(json.dumps(info, indent=2))
     return info

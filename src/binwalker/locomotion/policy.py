@@ -38,7 +38,9 @@ class LocomotionPolicy:
     symmetrize: act with the policy's left-right symmetric part, the mean of its action and the
     mirror image of its action for the mirrored observation (`symmetry.symmetrized`); two
     forward passes per control step. A policy trained without symmetry learns a side (the
-    shipped one falls to its left in 3 of 4 falls; docs/benchmarks.md, Locomotion).
+    shipped stage-7 network fell to its left in 3 of 4 falls; docs/benchmarks.md, Locomotion).
+    The shipped policy is already that network's symmetric part (`binwalker export
+    --symmetric`: one forward pass computes the mean), so this changes nothing for it.
     """
 
     def __init__(

@@ -45,9 +45,11 @@ class RobotConfig:
     timestep: float = 0.002  # [s]; 500 Hz deployment physics
     # Time constant [s] of the legs' contacts (solref[0] of the hip, thigh, calf and foot geoms,
     # which then get contact priority 1 so that it, not the mean with the ground's, rules;
-    # `_set_leg_contacts`). 0.02 is MuJoCo's default and leaves the legs' contacts exactly as
-    # they were; with it standing feet sink 5-13 mm into the ground. At least two physics steps.
-    leg_contact_timeconst: float = 0.02
+    # `_set_leg_contacts`). 0.01: standing feet sink 2-4 mm into the ground, as a rubber foot
+    # on hard ground does. 0.02 (MUJOCO_TIMECONST) leaves the legs' contacts exactly as the model
+    # has them, and the feet sink 5-13 mm (the locomotion training model's default). At least
+    # two physics steps.
+    leg_contact_timeconst: float = 0.01
 
 
 def build_robot_spec(cfg: RobotConfig | None = None) -> mujoco.MjSpec:

@@ -113,7 +113,7 @@ ppo:
     critic:
     - critic
   actor:
-    class_name: MLPModel
+    class_name: binwalker.locomotion.symmetric_model:SymmetricMLPModel
     hidden_dims: &id001
     - 128
     - 128

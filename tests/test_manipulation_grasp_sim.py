@@ -12,6 +12,16 @@ def test_standing_robot_grasps_a_bottle_and_loads_it_into_the_cabinet() -> None:
     assert trial.ik_ms and max(trial.ik_ms) < 200.0
 
 
+def test_a_cup_and_a_crushed_bottle_are_held_to_the_cabinet() -> None:
+    """A cup's taper lets the jaws close on by 0.15-0.3 rad while it is held, and a crushed
+    bottle swept 20 mm across the ground onto the fixed jaw ends up held off centre: with the
+    earlier slip threshold (0.15 rad for every item) and thin-item margin (20 mm) both
+    failed."""
+    for kind, x, y, yaw in (("cup", 0.55, 0.05, 0.3), ("bottle_500ml_crushed", 0.7, 0.1, -0.5)):
+        trial = run_grasp_trial(kind, x, y, yaw)
+        assert trial.success, (kind, trial.failure)
+
+
 def test_item_out_of_reach_fails_with_the_ik_reason() -> None:
     trial = run_grasp_trial("bottle_500ml", 1.2, 0.0, 0.0, max_time=2.0)
     assert not trial.success

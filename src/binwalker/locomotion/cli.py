@@ -256,7 +256,7 @@ def _register_more(groups: dict[str, Any]) -> None:
         dest="symmetric",
         action="store_const",
         const=False,
-        help="export the plain network of a symmetric actor (e.g. the shipped checkpoint.pt)",
+        help="export the plain network f of a symmetric actor (from a --symmetry actor run)",
     )
     p.set_defaults(func=_export)
 

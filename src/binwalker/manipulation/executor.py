@@ -70,6 +70,12 @@ GRASP_STATES: tuple[str, ...] = (
 # means the item is sliding out of the jaws (held items close 0.01-0.09 rad more, slipping
 # ones 0.3-0.4 rad before the jaws meet).
 SLIP_TRAVEL = 0.15
+# [rad] per item type where held items close further: a cup tapers, and held by its wall the
+# jaws close on along the taper by 0.15-0.3 rad while lifting and raising. With 0.15 only 3 of
+# 40 cup grasps of `binwalker eval grasp` were loaded, all the others failed as slipping;
+# without the check 15 / 16 were loaded into the cabinet, and with 0.45 the same 15
+# (docs/benchmarks.md, Manipulation, twenty-first session).
+SLIP_TRAVEL_BY_KIND = {"cup": 0.45}
 SETTLE_TIME = 0.4  # [s] minimum wait for the base after the reach
 SETTLE_TOL = 0.004  # [m] base height within this of its value 0.1 s earlier
 
@@ -84,6 +90,7 @@ LIFT_HEIGHTS = (0.15, 0.10, 0.06)  # [m] lift above the grasp, tried in order
 # the tool stays behind the item until it is above 0.55 m (for items 0.57-0.75 m ahead).
 RAISE_HEIGHT = 0.6
 RAISE_BACK = 0.15
+RAISE_SPEED = 0.4  # speed scale of the raise (of the arm's joint speed limits)
 
 
 @dataclass(frozen=True)
@@ -263,7 +270,7 @@ class GraspExecutor:
                 self._raised = False
                 self._go("lift")
         elif s == "lift":
-            if obs.gripper > self._grip_held + SLIP_TRAVEL:
+            if obs.gripper > self._grip_held + SLIP_TRAVEL_BY_KIND.get(self.kind, SLIP_TRAVEL):
                 self._fail(
                     f"item slipping out of the jaws while lifting (gripper {self._grip_held:.2f}"
                     f" -> {obs.gripper:.2f} rad)"
@@ -273,7 +280,7 @@ class GraspExecutor:
                     self._fail(f"item lost while lifting (gripper {obs.gripper:.2f} rad)")
                 elif not self._raised and (q_raise := self._raise_pose(obs)) is not None:
                     self._raised = True
-                    self._start_traj(q_raise, SQUEEZE_TARGET, 0.4)
+                    self._start_traj(q_raise, SQUEEZE_TARGET, RAISE_SPEED)
                 else:
                     self._base = (C.NOMINAL_BASE_HEIGHT + self.base_offset_bias, 0.0)
                     self._start_primitive("litter-loading")

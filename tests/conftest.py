@@ -29,22 +29,17 @@ def shipped_network_checkpoint(tmp_path_factory: pytest.TempPathFactory) -> Path
 
     import torch
     import yaml
-    from rsl_rl.models import MLPModel
-    from tensordict import TensorDict
 
-    from binwalker.locomotion.observation import actor_obs_dim
+    from binwalker.locomotion.export import build_actor
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
-    from binwalker.locomotion.symmetric_model import MIRROR_BUFFERS
+    from binwalker.locomotion.symmetric_model import actor_weights
 
     run = tmp_path_factory.mktemp("shipped_network")
     shutil.copy(DEFAULT_POLICY_DIR / "config.yaml", run / "config.yaml")
     config = yaml.safe_load((run / "config.yaml").read_text())
-    actor_cfg = {k: v for k, v in config["ppo"]["actor"].items() if k != "class_name"}
-    dim = actor_obs_dim(config["env"]["history"])
-    obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
-    actor = MLPModel(obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    config["ppo"]["actor"]["class_name"] = "MLPModel"  # the state dict is the same either way
+    actor = build_actor(config)
     shipped = torch.jit.load(str(DEFAULT_POLICY_DIR / "policy.pt")).state_dict()
-    weights = {k: v for k, v in shipped.items() if k not in MIRROR_BUFFERS}
-    actor.load_state_dict({**actor.state_dict(), **weights})
+    actor.load_state_dict({**actor.state_dict(), **actor_weights(shipped)})
     torch.save({"actor_state_dict": actor.state_dict()}, run / "model_7.pt")
     return run / "model_7.pt"

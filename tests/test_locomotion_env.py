@@ -286,7 +286,7 @@ def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: P
 
     from binwalker.locomotion.export import export_policy
     from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
-    from binwalker.locomotion.symmetric_model import MIRROR_BUFFERS
+    from binwalker.locomotion.symmetric_model import actor_weights
     from binwalker.locomotion.train import (
         ADAPTIVE_MIN_LR,
         CRITIC_WARMUP_LR,
@@ -306,7 +306,7 @@ def test_a_run_starts_from_an_exported_policy_and_its_export_resumes(tmp_path: P
     ckpt = latest_checkpoint(run)
     state = torch.load(ckpt, weights_only=True)
     exported = torch.jit.load(str(shipped / "policy.pt")).state_dict()
-    weights = {k: v for k, v in exported.items() if k not in MIRROR_BUFFERS}
+    weights = actor_weights(exported)
     assert weights and len(weights) < len(exported)  # the shipped export is symmetric
     for key, value in weights.items():  # the warm-up left the actor as it was
         assert torch.equal(state["actor_state_dict"][key], value), key

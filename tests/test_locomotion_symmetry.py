@@ -219,17 +219,15 @@ def test_the_shipped_policy_is_its_networks_symmetric_part_and_walks(
     # `binwalker export --symmetric` of the network gives the shipped policy back
     from binwalker.locomotion.export import export_policy
     from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR
+    from binwalker.locomotion.train import EXPORT_CHECKPOINT
 
-    run = plain_network / "run"
-    run.mkdir()
-    (run / "config.yaml").write_text((plain_network / "config.yaml").read_text())
-    (run / "model_1.pt").write_bytes((plain_network / "checkpoint.pt").read_bytes())
-    info = export_policy(run / "model_1.pt", run, plain_network / "sym", symmetric=True)
+    ckpt = plain_network / EXPORT_CHECKPOINT  # an export is a run folder for another export
+    info = export_policy(ckpt, plain_network, plain_network / "sym", symmetric=True)
     assert info["actor_class"] == SYMMETRIC_ACTOR and info["trained_actor_class"] == "MLPModel"
     remade = LocomotionPolicy(robot_model, idx, plain_network / "sym")
     np.testing.assert_allclose(remade.act(obs), shipped.act(obs), atol=1e-5)
     with pytest.raises(ValueError, match="export into the run folder itself"):
-        export_policy(run / "model_1.pt", run, run, symmetric=True)
+        export_policy(ckpt, plain_network, plain_network, symmetric=True)
     r = evaluate(EvalConfig(episodes=1, episode_s=3.0))
     assert not r["symmetrize"] and r["falls"] == 0 and r["mirror_error"] < 1e-5
     assert r["rmse"]["vx"] < 0.3

@@ -19,9 +19,9 @@ import yaml
 from binwalker.locomotion.observation import actor_obs_dim
 
 
-def load_actor(checkpoint: Path, run_config: dict[str, Any]) -> torch.nn.Module:
-    """Rebuild the rsl-rl actor from its config (its class: `MLPModel`, or the symmetric
-    actor of `--symmetry actor`) and load the checkpoint's weights."""
+def build_actor(run_config: dict[str, Any]) -> torch.nn.Module:
+    """The rsl-rl actor a run config describes (its class: `MLPModel`, or the symmetric actor
+    of `--symmetry actor`), with fresh weights."""
     from rsl_rl.models import MLPModel
     from tensordict import TensorDict
 
@@ -35,7 +35,13 @@ def load_actor(checkpoint: Path, run_config: dict[str, Any]) -> torch.nn.Module:
     if name not in classes:
         raise ValueError(f"actor class {name!r} unknown; expected one of {sorted(classes)}")
     obs = TensorDict({"policy": torch.zeros(1, dim)}, batch_size=[1])
-    actor = classes[name](obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+    return classes[name](obs, {"actor": ["policy"]}, "actor", 12, **actor_cfg)
+
+
+def load_actor(checkpoint: Path, run_config: dict[str, Any]) -> torch.nn.Module:
+    """Rebuild the rsl-rl actor from its config (`build_actor`) and load the checkpoint's
+    weights."""
+    actor = build_actor(run_config)
     state = torch.load(checkpoint, map_location="cpu", weights_only=True)
     if "actor_state_dict" not in state:
         raise KeyError(f"{checkpoint} has no 'actor_state_dict': not an rsl-rl PPO checkpoint")

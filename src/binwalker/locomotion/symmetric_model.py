@@ -40,6 +40,12 @@ SYMMETRIC_ACTOR = "binwalker.locomotion.symmetric_model:SymmetricMLPModel"
 MIRROR_BUFFERS = ("mirror_obs_perm", "mirror_obs_sign", "mirror_act_perm", "mirror_act_sign")
 
 
+def actor_weights(state: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """An actor's (or its export's) state dict less the mirror maps: the weights every actor
+    class shares."""
+    return {k: v for k, v in state.items() if k not in MIRROR_BUFFERS}
+
+
 class _SymmetricMean:
     """The symmetric mean, shared by the training actor and its export: the host module has
     `obs_normalizer`, `mlp` and the `MIRROR_BUFFERS` (`_register_maps`)."""

@@ -91,11 +91,11 @@ def init_actor_from_export(runner: Any, folder: Path) -> int:
     Returns the iteration the exported policy was trained to (0 when its report lacks it).
     The action noise stays the new run's (`init_std` x `--init-std-scale`).
     """
-    from binwalker.locomotion.symmetric_model import MIRROR_BUFFERS
+    from binwalker.locomotion.symmetric_model import actor_weights
 
     exported = torch.jit.load(str(folder / "policy.pt"), map_location="cpu")
     # a symmetric actor's export also holds its mirror maps, which every actor rebuilds itself
-    source = {k: v for k, v in exported.state_dict().items() if k not in MIRROR_BUFFERS}
+    source = actor_weights(exported.state_dict())
     actor = runner.alg.actor
     target = actor.state_dict()
     missing = [k for k in source if k not in target]

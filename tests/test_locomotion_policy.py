@@ -175,6 +175,11 @@ def test_evaluation_over_several_seeds_sums_falls_and_pools_rmse() -> None:
             <= both["rmse"][key]
             <= max(r["rmse"][key] for r in one)
         )
+    swings = sum(r["swing"][b]["swings"] for r in one for b in r["swing"])
+    assert swings > 0 and swings == sum(v["swings"] for v in both["swing"].values())
+    for band in both["swing"].values():  # a walking trot lifts its feet off the ground
+        if band["swings"]:
+            assert 0.0 < band["apex_mean_m"] < 0.15 and 0.0 <= band["scuff_fraction"] <= 1.0
     assert evaluate_seeds(cfg, [4, 5], jobs=2)["rmse"] == both["rmse"]  # processes agree
     with pytest.raises(ValueError, match="distinct"):
         evaluate_seeds(cfg, [4, 4])

@@ -6,7 +6,10 @@ robot, cabinet loaded with litter, random commands over vx, vy, wz, height and p
 training ranges) held 5-10 s, optional pushes. Tracking RMSE is measured in steady state:
 samples within `settle_s` after a command change are left out (`rmse_all` keeps them).
 Episode k of seed s draws from its own streams (`[s, k]`; pushes `[s, k, 1]`), so every policy
-meets the same episodes, whatever it did in the earlier ones.
+meets the same episodes, whatever it did in the earlier ones. `swing` reports how high the
+swinging feet rise and how often they scuff the ground, per band of commanded forward speed
+(`locomotion.swing`): the shipped policy's flat falls come mostly on fast backward walks,
+where its swings are lowest and scuff most.
 """
 
 from __future__ import annotations
@@ -21,10 +24,12 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from binwalker.locomotion import gait
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
 from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
+from binwalker.locomotion.swing import SwingMonitor, pool_swing
 from binwalker.locomotion.symmetry import mirror_error
 from binwalker.robot import constants as C
 from binwalker.robot.assembly import RobotConfig
@@ -208,6 +213,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
     push_events: list[dict[str, Any]] = []
     nominal = policy.cfg.nominal_height
     mirror_obs: list[np.ndarray] = []  # actor observations, for the policy's mirror error
+    swing = SwingMonitor(model)
     for _ep in range(cfg.episodes):
         # Each episode has its own random streams: one policy's fall (which ends its episode
         # early) does not change the episodes that follow, so policies scored on one seed meet
@@ -226,7 +232,9 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         data.ctrl[idx.arm_ctrl] = q_arm
         mujoco.mj_forward(model, data)
         policy.reset(data)
+        swing.reset()
         cmd = _sample_command(rng, cfg, policy.cfg)
+        prev = cmd
         policy.set_command(cmd)
         next_change = rng.uniform(5.0, 10.0)
         since_change = 0.0
@@ -236,7 +244,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         for k in range(n_ctrl):
             t = k * policy.control_dt
             if t >= next_change:
-                cmd = _sample_command(rng, cfg, policy.cfg)
+                prev, cmd = cmd, _sample_command(rng, cfg, policy.cfg)
                 policy.set_command(cmd)
                 next_change += rng.uniform(5.0, 10.0)
                 since_change = 0.0
@@ -254,11 +262,15 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                 )
                 push_base += 10.0
                 next_push = push_base + push_rng.uniform(0.0, cfg.push_jitter_s)
+            moving = gait.is_moving_command(np.array([[cmd.vx, cmd.vy, cmd.wz]]), policy.cfg.gait)
+            phases = gait.leg_phases(np.array([policy.t]), policy.cfg.gait)
+            in_swing = gait.desired_contact(phases, moving, policy.cfg.gait)[0] < 0.5
             policy.update(data)
             if k % MIRROR_SAMPLE_EVERY == 0 and policy.last_obs is not None:
                 mirror_obs.append(policy.last_obs)
             for _ in range(decim):
                 mujoco.mj_step(model, data)
+            swing.update(data, in_swing, cmd.vx, scene.ground_height)
             since_change += policy.control_dt
             qp = data.qpos[idx.base_qpos]
             R = quat_to_mat(qp[None, 3:7])
@@ -270,11 +282,16 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                     {
                         "episode": _ep,
                         "t_s": round(t, 2),
+                        "since_command_s": round(since_change, 2),
                         "roll": round(float(roll[0]), 3),
                         "pitch": round(float(pitch[0]), 3),
                         "height_m": round(float(height), 3),
                         "command": [
                             round(v, 3) for v in (cmd.vx, cmd.vy, cmd.wz, cmd.height, cmd.pitch)
+                        ],
+                        "previous_command": [
+                            round(v, 3)
+                            for v in (prev.vx, prev.vy, prev.wz, prev.height, prev.pitch)
                         ],
                         "arm_q": [round(float(v), 2) for v in q_arm],
                     }
@@ -316,6 +333,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "rmse_all": rmse(errs_all),
         "rmse_samples": len(errs["vx"]),
         "tracking_gain": tracking_gains(pose_pairs),
+        "swing": swing.summary(),
         "terrain": cfg.terrain,
         "push_m_s": cfg.push,
         "push_jitter_s": cfg.push_jitter_s,
@@ -394,6 +412,7 @@ def evaluate_seeds(
         "mirror_samples": int(m.sum()),
         "rmse": pooled,
         "rmse_samples": int(n.sum()),
+        "swing": pool_swing([r["swing"] for r in runs]),
         "per_seed": [
             {
                 "seed": s,

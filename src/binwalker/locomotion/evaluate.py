@@ -24,7 +24,6 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from binwalker.locomotion import gait
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
@@ -159,6 +158,11 @@ def _sample_command(rng: np.random.Generator, cfg: EvalConfig, train_cfg: Any) -
     return BaseCommand(vx, vy, wz, rng.uniform(*c.height), rng.uniform(*c.pitch))
 
 
+def _command_list(c: BaseCommand) -> list[float]:
+    """vx, vy, wz, height, pitch of `c`, rounded for the report."""
+    return [round(v, 3) for v in (c.vx, c.vy, c.wz, c.height, c.pitch)]
+
+
 MIRROR_SAMPLE_EVERY = 10  # control steps between the observations kept for `mirror_error`
 
 
@@ -262,9 +266,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                 )
                 push_base += 10.0
                 next_push = push_base + push_rng.uniform(0.0, cfg.push_jitter_s)
-            moving = gait.is_moving_command(np.array([[cmd.vx, cmd.vy, cmd.wz]]), policy.cfg.gait)
-            phases = gait.leg_phases(np.array([policy.t]), policy.cfg.gait)
-            in_swing = gait.desired_contact(phases, moving, policy.cfg.gait)[0] < 0.5
+            in_swing = policy.swing_legs()
             policy.update(data)
             if k % MIRROR_SAMPLE_EVERY == 0 and policy.last_obs is not None:
                 mirror_obs.append(policy.last_obs)
@@ -286,13 +288,8 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
                         "roll": round(float(roll[0]), 3),
                         "pitch": round(float(pitch[0]), 3),
                         "height_m": round(float(height), 3),
-                        "command": [
-                            round(v, 3) for v in (cmd.vx, cmd.vy, cmd.wz, cmd.height, cmd.pitch)
-                        ],
-                        "previous_command": [
-                            round(v, 3)
-                            for v in (prev.vx, prev.vy, prev.wz, prev.height, prev.pitch)
-                        ],
+                        "command": _command_list(cmd),
+                        "previous_command": _command_list(prev),
                         "arm_q": [round(float(v), 2) for v in q_arm],
                     }
                 )

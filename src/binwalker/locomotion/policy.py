@@ -88,14 +88,24 @@ class LocomotionPolicy:
         c = self.command
         return np.array([[c.vx, c.vy, c.wz, c.height, c.pitch]], np.float32)
 
+    def _gait_state(self, cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The gait clock's leg phases (1, 4) now and whether `cmd` (1, 5) walks, (1,)."""
+        phases = gait.leg_phases(np.array([self.t]), self.cfg.gait)
+        return phases, gait.is_moving_command(cmd[:, :3], self.cfg.gait)
+
+    def swing_legs(self) -> np.ndarray:
+        """(4,) True for the legs the gait clock has in swing at the next `update`."""
+        phases, moving = self._gait_state(self._cmd_array())
+        return gait.desired_contact(phases, moving, self.cfg.gait)[0] < 0.5
+
     def observe(self, data: mujoco.MjData) -> np.ndarray:
         """Actor observation (1, 5 * 58 + 6) from the simulator state, as in training."""
         qp = data.qpos[None, self.idx.base_qpos]
         qv = data.qvel[None, self.idx.base_qvel]
         lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6])
         cmd = self._cmd_array()
-        moving = gait.is_moving_command(cmd[:, :3], self.cfg.gait)
-        clock = gait.clock_features(gait.leg_phases(np.array([self.t]), self.cfg.gait), moving)
+        phases, moving = self._gait_state(cmd)
+        clock = gait.clock_features(phases, moving)
         q_rel = data.qpos[None, self.idx.leg_qpos] - C.LEG_DEFAULT_Q
         qd = data.qvel[None, self.idx.leg_qvel]
         frame = proprio_frame(lin_b, ang_b, grav_b, cmd, q_rel, qd, self.action, clock)

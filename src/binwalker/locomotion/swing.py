@@ -43,6 +43,7 @@ class SwingMonitor:
         if np.any(self.feet < 0):
             raise ValueError(f"foot geoms {C.LEG_NAMES} not all found in the model")
         self.radius = model.geom_size[self.feet, 0].copy()
+        self._world = model.geom_bodyid == 0  # ground and terrain geoms
         self._counts = {
             b: {"swings": 0, "apex_sum": 0.0, "low": 0, "steps": 0, "scuffs": 0}
             for b in SWING_BANDS
@@ -57,11 +58,10 @@ class SwingMonitor:
 
     def _on_ground(self, data: mujoco.MjData) -> np.ndarray:
         touching = np.zeros(4, bool)
-        world = self.model.geom_bodyid == 0
         for i in range(data.ncon):
             g1, g2 = data.contact[i].geom1, data.contact[i].geom2
             for foot, other in ((g1, g2), (g2, g1)):
-                if world[other]:
+                if self._world[other]:
                     touching |= self.feet == foot
         return touching
 
@@ -114,24 +114,22 @@ class SwingMonitor:
         return out
 
 
+def _weighted_mean(parts: list[dict[str, Any]], key: str, weight: str) -> float | None:
+    """Mean of `key` over `parts`, each weighted by its `weight` count; None if none counted."""
+    total = sum(p[weight] for p in parts)
+    return sum(p[key] * p[weight] for p in parts if p[weight]) / total if total else None
+
+
 def pool_swing(summaries: Sequence[dict[str, dict[str, Any]]]) -> dict[str, dict[str, Any]]:
     """Several `SwingMonitor.summary()` results as one (weighted by swings / swing steps)."""
     out = {}
     for b in SWING_BANDS:
         parts = [s[b] for s in summaries]
-        n = sum(p["swings"] for p in parts)
-        steps = sum(p["swing_steps"] for p in parts)
-
-        def mean(key: str, weight: str, total: int, parts: list[dict[str, Any]] = parts) -> Any:
-            if not total:
-                return None
-            return sum(p[key] * p[weight] for p in parts if p[weight]) / total
-
         out[b] = {
-            "swings": n,
-            "swing_steps": steps,
-            "apex_mean_m": mean("apex_mean_m", "swings", n),
-            "low_swing_fraction": mean("low_swing_fraction", "swings", n),
-            "scuff_fraction": mean("scuff_fraction", "swing_steps", steps),
+            "swings": sum(p["swings"] for p in parts),
+            "swing_steps": sum(p["swing_steps"] for p in parts),
+            "apex_mean_m": _weighted_mean(parts, "apex_mean_m", "swings"),
+            "low_swing_fraction": _weighted_mean(parts, "low_swing_fraction", "swings"),
+            "scuff_fraction": _weighted_mean(parts, "scuff_fraction", "swing_steps"),
         }
     return out

@@ -120,6 +120,14 @@ def test_contacts_clearance_and_feet_to_hips() -> None:
     tight = rewards.feet_height_clearance_precise(s)
     assert tight[0] == pytest.approx(1.0 + np.exp(-0.0025 / 0.001)) and tight[1] == 0.0
     assert tight[0] < clr[0]  # a 5 cm shortfall costs far more under the 3 cm kernel
+    s.swing[1] = s.swing[0]
+    s.foot_height_des[1], s.foot_height[1] = s.foot_height_des[0], s.foot_height[0]
+    s.cmd[:, 0] = (-0.3, 0.3)  # the same feet, walking backward then forward
+    back = rewards.feet_height_clearance_backward(s)
+    assert back[0] == pytest.approx(tight[0]) and back[1] == 0.0
+    s.cmd[0, 0] = rewards.BACKWARD_VX  # the threshold itself is not backward
+    assert rewards.feet_height_clearance_backward(s)[0] == 0.0
+    s.swing[1] = 0
     s.feet_xy_ref = np.array([[0, 0.08], [0, -0.08], [0, 0.08], [0, -0.08]])
     s.feet_xy_h[1] = s.feet_xy_ref
     s.feet_xy_h[1, 0, 0] = 0.1

@@ -189,6 +189,20 @@ def feet_height_clearance_precise(s: RewardState) -> np.ndarray:
     return _swing_clearance(s, 0.001)
 
 
+BACKWARD_VX = -0.1  # [m/s] commanded forward speed below which a robot counts as walking backward
+
+
+def feet_height_clearance_backward(s: RewardState) -> np.ndarray:
+    """The 3 cm-kernel clearance term, paid only while the command walks backward: not in Table I.
+
+    Walking backward the shipped policy shuffles (swing apex 1.5 cm against the 5 cm reference)
+    and most of its falls come there, while its forward swing and rough-ground footing are
+    sound; this term lifts the feet where they trip and leaves the other commands' rewards as
+    they were. Robots with commanded vx >= BACKWARD_VX get 0.
+    """
+    return _swing_clearance(s, 0.001) * (s.cmd[:, 0] < BACKWARD_VX)
+
+
 def feet_to_hips(s: RewardState) -> np.ndarray:
     """-sum over feet of |p_ref_xy - p_xy|^2 (foot minus hip, horizontal frame)."""
     return -np.sum((s.feet_xy_ref[None] - s.feet_xy_h) ** 2, axis=(1, 2))
@@ -218,6 +232,7 @@ REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
         feet_contact_suggestion,
         feet_height_clearance,
         feet_height_clearance_precise,
+        feet_height_clearance_backward,
         feet_to_hips,
     )
 }

@@ -9,6 +9,7 @@ env:
   action_lowpass: 0.8
   leg_kp: 50.0
   leg_kd: 2.0
+  leg_contact_timeconst: 0.02
   nominal_height: 0.35
   max_tilt_rad: 1.0
   min_height: 0.14
@@ -41,6 +42,10 @@ env:
     standing_fraction: 0.2
     turn_fraction: 0.15
     pose_zero_fraction: 0.3
+    cruise_fraction: 0.0
+    cruise_vx:
+    - 0.25
+    - 0.45
     resample_s:
     - 5.0
     - 10.0
@@ -66,22 +71,33 @@ env:
     - 10.0
     - 15.0
     push_velocity: 0.5
+    push_speed:
+    - 0.0
+    - 0.0
     obs_noise: 1.0
     action_noise: 0.05
     num_model_variants: 32
     arm_rest_fraction: 0.25
+    arm_reach_fraction: 0.0
+    arm_clear_of_robot: true
+    arm_reach_min_m: 0.35
   terrain:
-    enabled: false
+    enabled: true
     tile_size: 4.0
-    rows: 6
+    rows: 2
     cols: 6
-    max_bump: 0.06
-    max_slope: 0.35
-    max_step: 0.08
+    max_bump: 0.05
+    max_slope: 0.3
+    max_step: 0.05
     promote_distance: 0.5
+    tile_types:
+    - bumps
+    - slope
+    - steps
+    - mixed
   rewards:
     base_linear_velocity: 2.0
-    base_linear_velocity_precise: 2.0
+    base_linear_velocity_precise: 4.0
     yaw_rate_tracking: 1.0
     yaw_rate_precise: 3.0
     base_angular_velocity: 0.25
@@ -89,7 +105,7 @@ env:
     base_orientation: 5.0
     base_height: 2.0
     base_height_precise: 4.0
-    base_pitch_precise: 2.0
+    base_pitch_precise: 4.0
     joint_torques: 2.5e-06
     joint_acceleration: 2.5e-07
     joint_energy: 0.0001
@@ -99,6 +115,10 @@ env:
     feet_contact_suggestion: 0.25
     feet_height_clearance: 0.25
     feet_to_hips: 1.5
+    feet_height_clearance_precise: 1.0
+    feet_height_clearance_backward: 0.0
+    base_pitch_tracking: 0.0
+    termination: 0.0
   contact_cone: elliptic
   impratio: 10.0
   solver_iterations: 20
@@ -106,7 +126,7 @@ env:
   seed: 0
 ppo:
   num_steps_per_env: 24
-  save_interval: 50
+  save_interval: 25
   obs_groups:
     actor:
     - policy

@@ -48,7 +48,7 @@ def default_reward_weights() -> dict[str, float]:
         # step-focused stages with a higher swing (gait.swing_height); 0 keeps the paper's table.
         "feet_height_clearance_precise": 0.0,
         # Not in Table I: the same kernel only while the command walks backward
-        # (rewards.feet_height_clearance_backward), where the shipped policy shuffles; 0 by default.
+        # (rewards.feet_height_clearance_backward); 0 by default (its one stage fell more).
         "feet_height_clearance_backward": 0.0,
         # Not in Table I: a wide pitch kernel (rewards.base_pitch_tracking) that still has a
         # gradient where base_pitch_precise is flat, to win back the pitch command; 0 by default.

@@ -39,8 +39,8 @@ class LocomotionPolicy:
     mirror image of its action for the mirrored observation (`symmetry.symmetrized`); two
     forward passes per control step. A policy trained without symmetry learns a side (the
     shipped stage-7 network fell to its left in 3 of 4 falls; docs/benchmarks.md, Locomotion).
-    The shipped policy is already that network's symmetric part (`binwalker export
-    --symmetric`: one forward pass computes the mean), so this changes nothing for it.
+    The shipped policy is symmetric already (an actor symmetric by construction, trained with
+    `--symmetry actor`; its ONNX graph computes the mean), so this changes nothing for it.
     """
 
     def __init__(

@@ -193,14 +193,14 @@ BACKWARD_VX = -0.1  # [m/s] commanded forward speed below which a robot counts a
 
 
 def feet_height_clearance_backward(s: RewardState) -> np.ndarray:
-    """The 3 cm-kernel clearance term, paid only while the command walks backward: not in Table I.
+    """`feet_height_clearance_precise`, paid only while the command walks backward: not in Table I.
 
-    Walking backward the shipped policy shuffles (swing apex 1.5 cm against the 5 cm reference)
-    and most of its falls come there, while its forward swing and rough-ground footing are
-    sound; this term lifts the feet where they trip and leaves the other commands' rewards as
-    they were. Robots with commanded vx >= BACKWARD_VX get 0.
+    Written for stage 7, whose backward trot shuffled (swing apex 1.5 cm against the 5 cm
+    reference) where most of its falls came. Robots with commanded vx >= BACKWARD_VX get 0.
+    Weight 0 by default: its one stage (`back01`, with extra backward cruising) fell more on
+    every protocol (docs/benchmarks.md, Locomotion, twenty-third session).
     """
-    return _swing_clearance(s, 0.001) * (s.cmd[:, 0] < BACKWARD_VX)
+    return feet_height_clearance_precise(s) * (s.cmd[:, 0] < BACKWARD_VX)
 
 
 def feet_to_hips(s: RewardState) -> np.ndarray:

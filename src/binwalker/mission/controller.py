@@ -168,8 +168,9 @@ class MissionConfig:
     turn_room_step: float = 0.3
     # On rough ground the walks keep `step_margin` [m] from step edges (height jumps over
     # `step_jump` [m] between 5 cm elevation samples) and cross one only where no path avoids
-    # it: the shipped policy fell in 14 of 20 walks over rings of 5 cm steps and 4 of 20 over
-    # 2 cm ones (`binwalker eval locomotion --terrain steps`); hard_09 fell at a 4.5 cm step.
+    # it: the policy shipped in the eleventh session (trained on flat ground only) fell in 14 of
+    # 20 walks over rings of 5 cm steps and 4 of 20 over 2 cm ones (`binwalker eval locomotion
+    # --terrain steps`); hard_09 fell at a 4.5 cm step.
     # 0 disables.
     step_jump: float = 0.02
     step_margin: float = 0.4

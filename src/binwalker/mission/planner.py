@@ -310,8 +310,8 @@ class VelocityLimits:
     vy: float = 0.2
     wz: float = 0.3
     # turning in place (no forward speed) [rad/s]: the learned policy's yaw rate there is far
-    # below the command and not linear in it (shipped policy: 0.09 rad/s for 0.35, 0.19 for
-    # 0.5), so in-place turns may use more of the trained range than arcs do
+    # below the command and not linear in it (stage 5, the fourth session's policy: 0.09 rad/s
+    # for 0.35, 0.19 for 0.5), so in-place turns may use more of the trained range than arcs do
     wz_in_place: float = 0.3
 
 
@@ -325,10 +325,10 @@ class Twist:
 
 
 MIN_SPEED = Twist(0.1, 0.1, 0.15)  # a learned policy stands still for smaller commands
-# Turning in place onto a goal heading: the shipped policy turns at about half its command
-# below 0.5 rad/s (0.15 -> 0.07, 0.3 -> 0.16 rad/s measured) and its base drifts 6-11 cm in
-# 4 s of it. At 0.15-0.25 rad/s the final turn drifted out of the goal tolerance before it was
-# done, the follower stepped back in, and it never arrived (hard_02: 5 s beside an item).
+# Turning in place onto a goal heading: the eighth session's policy turned at about half its
+# command below 0.5 rad/s (0.15 -> 0.07, 0.3 -> 0.16 rad/s measured) and its base drifted 6-11
+# cm in 4 s of it. At 0.15-0.25 rad/s the final turn drifted out of the goal tolerance before
+# it was done, the follower stepped back in, and it never arrived (hard_02: 5 s beside an item).
 MIN_TURN_IN_PLACE = 0.3  # [rad/s]
 TURN_DRIFT = 0.07  # [m] the approach's final turn goes on while the base is this far past
 

@@ -47,8 +47,8 @@ env:
     - 0.25
     - 0.45
     resample_s:
-    - 5.0
-    - 10.0
+    - 2.0
+    - 6.0
   randomization:
     friction:
     - 0.2
@@ -105,7 +105,7 @@ env:
     base_orientation: 5.0
     base_height: 2.0
     base_height_precise: 4.0
-    base_pitch_precise: 4.0
+    base_pitch_precise: 6.0
     joint_torques: 2.5e-06
     joint_acceleration: 2.5e-07
     joint_energy: 0.0001

@@ -187,6 +187,23 @@ def test_cruise_fraction_commands_walk_straight_ahead() -> None:
     assert (env.cmd[:, 0] < 0.0).any() and (np.abs(env.cmd[:, 1]) > 0.0).all()  # uniform again
 
 
+def test_pose_edge_fraction_draws_raised_poses_with_strong_pitch() -> None:
+    cfg = _small(make_flat_cfg())
+    cfg.num_envs = 64
+    cfg.commands.pose_edge_fraction = 1.0
+    env = LocomotionEnv(cfg)
+    h, p = env.cmd[:, 3], env.cmd[:, 4]
+    assert np.all((h >= 0.0) & (h <= 0.05))  # top quarter of -0.15..0.05
+    assert np.all((np.abs(p) >= 0.225) & (np.abs(p) <= 0.3))  # outer quarter of +-0.3
+    assert (p > 0).any() and (p < 0).any()
+    cfg.commands.pose_edge_fraction = 0.0
+    env = LocomotionEnv(cfg)
+    assert (env.cmd[:, 3] < -0.05).any()  # uniform again
+    cfg.commands.pose_edge_fraction = 1.5
+    with pytest.raises(ValueError, match="pose_edge_fraction"):
+        LocomotionEnv(cfg)
+
+
 def test_env_overrides_replace_settings_and_reject_typos_and_wrong_shapes() -> None:
     cfg = apply_env_overrides(
         make_flat_cfg(),

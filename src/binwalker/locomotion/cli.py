@@ -187,6 +187,7 @@ def _eval(args: argparse.Namespace) -> int:
         contact_timeconst=args.contact_timeconst,
         leg_contact_timeconst=args.leg_contact_timeconst,
         symmetrize=args.symmetrize,
+        pose_edge=args.pose_edge,
         fixed_vx=args.fixed_vx,
         fixed_wz=args.fixed_wz,
         step_height=args.step_height,
@@ -321,6 +322,13 @@ def _register_more(groups: dict[str, Any]) -> None:
         action="store_true",
         help="act with the policy's left-right symmetric part: the mean of its action and the"
         " mirrored action for the mirrored observation",
+    )
+    p.add_argument(
+        "--pose-edge",
+        action="store_true",
+        help="stress test: every height / pitch command at the raised corners of the pose range"
+        " (top quarter of the height range, outer quarter of the pitch range), where the legs"
+        " near full stretch",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

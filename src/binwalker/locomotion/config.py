@@ -12,6 +12,7 @@ from dataclasses import asdict, dataclass, field, fields, is_dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from binwalker.locomotion.gait import GaitConfig
@@ -77,6 +78,27 @@ class CommandRanges:
     cruise_fraction: float = 0.0
     cruise_vx: tuple[float, float] = (0.25, 0.45)
     resample_s: tuple[float, float] = (5.0, 10.0)
+    # share of commands with the pose at the raised corners of its range, where the legs near
+    # full stretch: height in the top pose_edge_share of its range and |pitch| in the outer
+    # pose_edge_share of its half-range, either sign (the twenty-fifth session found the
+    # shipped stage 11's flat falls all there); 0 keeps uniform draws (e.g. a stage that
+    # oversamples them: --env commands.pose_edge_fraction=0.25)
+    pose_edge_fraction: float = 0.0
+    pose_edge_share: float = 0.25
+
+
+def sample_edge_pose(
+    rng: np.random.Generator, c: CommandRanges, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """`n` poses at the raised corners of the command ranges (`CommandRanges.pose_edge_fraction`):
+    height offsets in the top `pose_edge_share` of their range, pitches in the outer
+    `pose_edge_share` of their half-range with a random sign. Returns (height, pitch)."""
+    h_lo, h_hi = c.height
+    height = rng.uniform(h_hi - c.pose_edge_share * (h_hi - h_lo), h_hi, n)
+    p_max = max(abs(c.pitch[0]), abs(c.pitch[1]))
+    mag = rng.uniform((1.0 - c.pose_edge_share) * p_max, p_max, n)
+    pitch = np.clip(np.sign(rng.random(n) - 0.5) * mag, *c.pitch)
+    return height, pitch
 
 
 @dataclass

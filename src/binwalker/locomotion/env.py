@@ -20,7 +20,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from binwalker.locomotion import gait
-from binwalker.locomotion.config import LocomotionEnvConfig
+from binwalker.locomotion.config import LocomotionEnvConfig, sample_edge_pose
 from binwalker.locomotion.model import (
     build_training_spec,
     make_variants,
@@ -58,6 +58,10 @@ class StepInfo:
 
 class LocomotionEnv(VecEnv):
     def __init__(self, cfg: LocomotionEnvConfig, device: str = "cpu") -> None:
+        c = cfg.commands
+        for name in ("pose_edge_fraction", "pose_edge_share"):
+            if not 0.0 <= getattr(c, name) <= 1.0:
+                raise ValueError(f"commands.{name} must be in [0, 1], got {getattr(c, name)}")
         self.cfg = cfg
         self.device = device
         self.num_envs = cfg.num_envs
@@ -213,6 +217,9 @@ class LocomotionEnv(VecEnv):
             cmd[cruising, 2] = r.uniform(-0.1, 0.1, n)
         zero_pose = r.random(k) < c.pose_zero_fraction
         cmd[zero_pose, 3:] = 0.0
+        if c.pose_edge_fraction > 0:  # drawn only then, as cruising above
+            edge = r.random(k) < c.pose_edge_fraction
+            cmd[edge, 3], cmd[edge, 4] = sample_edge_pose(r, c, int(edge.sum()))
         self.cmd[ids] = cmd
         self.cmd_timer[ids] = r.uniform(*c.resample_s, k)
 

@@ -24,6 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from binwalker.locomotion.config import sample_edge_pose
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
@@ -69,6 +70,11 @@ class EvalConfig:
     leg_contact_timeconst: float | None = None
     # act with the policy's left-right symmetric part (LocomotionPolicy(symmetrize=True))
     symmetrize: bool = False
+    # stress test: every command's height and pitch drawn at the raised corners of the pose
+    # range (`config.sample_edge_pose` with the policy's `pose_edge_share`), where the legs near
+    # full stretch; velocities as usual. Not the paper's protocol: a harder one, to rank policies
+    # on the poses their flat falls came from with more falls per episode
+    pose_edge: bool = False
     seed: int = 0
 
 
@@ -155,7 +161,11 @@ def _sample_command(rng: np.random.Generator, cfg: EvalConfig, train_cfg: Any) -
     vx, vy, wz = rng.uniform(*c.vx), rng.uniform(*c.vy), rng.uniform(*c.wz)
     if rng.random() < c.standing_fraction:
         vx = vy = wz = 0.0
-    return BaseCommand(vx, vy, wz, rng.uniform(*c.height), rng.uniform(*c.pitch))
+    height, pitch = rng.uniform(*c.height), rng.uniform(*c.pitch)
+    if cfg.pose_edge:
+        h, p = sample_edge_pose(rng, c, 1)
+        height, pitch = float(h[0]), float(p[0])
+    return BaseCommand(vx, vy, wz, height, pitch)
 
 
 def _command_list(c: BaseCommand) -> list[float]:
@@ -347,6 +357,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "leg_contact_timeconst_s": scene.cfg.robot_cfg.leg_contact_timeconst,
         "policy_leg_contact_timeconst_s": policy.cfg.leg_contact_timeconst,
         "symmetrize": cfg.symmetrize,
+        "pose_edge": cfg.pose_edge,
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }
@@ -396,6 +407,7 @@ def evaluate_seeds(
         "leg_contact_timeconst_s",
         "policy_leg_contact_timeconst_s",
         "symmetrize",
+        "pose_edge",
     )
     return {
         "seeds": seeds,

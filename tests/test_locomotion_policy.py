@@ -197,6 +197,9 @@ def test_evaluation_contact_time_constant_is_checked_and_reported() -> None:
     assert r["leg_contact_timeconst_s"] == 0.01 and r["falls"] == 0
     shipped = read_env_config(DEFAULT_POLICY_DIR / "config.yaml")
     assert r["policy_leg_contact_timeconst_s"] == shipped.leg_contact_timeconst
+    assert r["walking_hip_rise_m"] == 0.05  # the deployed pose envelope, reported
+    r = evaluate(EvalConfig(episodes=1, episode_s=1.0, walking_hip_rise=None))
+    assert r["walking_hip_rise_m"] is None
     with pytest.raises(ValueError, match="twice the physics step"):
         evaluate(EvalConfig(episodes=1, episode_s=1.0, contact_timeconst=0.003))
 
@@ -213,3 +216,34 @@ def test_eval_pose_edge_draws_every_pose_at_the_raised_corners() -> None:
     assert max(abs(c.vx) for c in edge) > 0.3  # velocities drawn as usual
     plain = [_sample_command(rng, EvalConfig(), train_cfg) for _ in range(200)]
     assert min(c.height for c in plain) < -0.1  # the usual protocol keeps uniform poses
+
+
+def test_walking_pose_envelope_lowers_raised_pitched_poses_only_while_walking() -> None:
+    from binwalker.locomotion.policy import HIP_X_M, walking_pose_envelope
+
+    corner = BaseCommand(vx=0.3, height=0.05, pitch=-0.3)
+    out = walking_pose_envelope(corner, 0.05, -0.15, walking=True)
+    assert out.height + HIP_X_M * np.sin(0.3) == pytest.approx(0.05)  # highest hip 5 cm up
+    assert (out.pitch, out.vx) == (corner.pitch, corner.vx)  # pitch and velocity kept
+    assert walking_pose_envelope(corner, 0.05, -0.15, walking=False) == corner  # standing: kept
+    inside = BaseCommand(vx=0.3, height=-0.05, pitch=0.2)
+    assert walking_pose_envelope(inside, 0.05, -0.15, walking=True) == inside
+    floor = walking_pose_envelope(corner, 0.0, -0.05, walking=True)
+    assert floor.height == pytest.approx(-0.05)  # never below the trained range
+
+
+def test_policy_gives_its_network_the_enveloped_command_and_keeps_the_request() -> None:
+    scene = build_scene(SceneConfig(station=None, robot_cfg=RobotConfig(visual_meshes=False)))
+    policy = LocomotionPolicy(scene.model, scene.index)
+    walk = BaseCommand(vx=0.4, height=0.05, pitch=0.3)
+    policy.set_command(walk)
+    assert policy.command == walk and policy.policy_command.height < 0.0
+    assert policy._cmd_array()[0, 3] == pytest.approx(policy.policy_command.height)
+    stand = BaseCommand(height=0.05, pitch=0.3)
+    policy.set_command(stand)
+    assert policy.policy_command == stand
+    raw = LocomotionPolicy(scene.model, scene.index, walking_hip_rise=None)
+    raw.set_command(walk)
+    assert raw.policy_command == walk
+    with pytest.raises(ValueError, match="walking_hip_rise"):
+        LocomotionPolicy(scene.model, scene.index, walking_hip_rise=-0.1)

@@ -175,7 +175,13 @@ def _export(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from binwalker.locomotion.evaluate import EvalConfig, evaluate, evaluate_seeds
-    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR
+    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, WALKING_HIP_RISE_M
+
+    hip_rise = WALKING_HIP_RISE_M if args.walking_hip_rise is None else args.walking_hip_rise
+    if args.no_pose_envelope and args.walking_hip_rise is not None:
+        raise SystemExit("--walking-hip-rise and --no-pose-envelope exclude each other")
+    if not 0.0 <= hip_rise <= 0.2:
+        raise SystemExit(f"--walking-hip-rise {hip_rise} m: expected 0 to 0.2 m")
 
     cfg = EvalConfig(
         terrain=args.terrain,
@@ -188,6 +194,7 @@ def _eval(args: argparse.Namespace) -> int:
         leg_contact_timeconst=args.leg_contact_timeconst,
         symmetrize=args.symmetrize,
         pose_edge=args.pose_edge,
+        walking_hip_rise=None if args.no_pose_envelope else hip_rise,
         fixed_vx=args.fixed_vx,
         fixed_wz=args.fixed_wz,
         step_height=args.step_height,
@@ -329,6 +336,19 @@ def _register_more(groups: dict[str, Any]) -> None:
         help="stress test: every height / pitch command at the raised corners of the pose range"
         " (top quarter of the height range, outer quarter of the pitch range), where the legs"
         " near full stretch",
+    )
+    p.add_argument(
+        "--walking-hip-rise",
+        type=float,
+        default=None,
+        help="the policy's pose envelope: while walking, lower the height command so the highest"
+        " hip rises at most this far above nominal [m] (default: policy.WALKING_HIP_RISE_M,"
+        " 0.05)",
+    )
+    p.add_argument(
+        "--no-pose-envelope",
+        action="store_true",
+        help="give the policy every command as drawn (the raw policy)",
     )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(

@@ -28,7 +28,7 @@ from binwalker.locomotion.config import sample_edge_pose
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
-from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
+from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, WALKING_HIP_RISE_M, LocomotionPolicy
 from binwalker.locomotion.swing import SwingMonitor, pool_swing
 from binwalker.locomotion.symmetry import mirror_error
 from binwalker.robot import constants as C
@@ -75,6 +75,10 @@ class EvalConfig:
     # full stretch; velocities as usual. Not the paper's protocol: a harder one, to rank policies
     # on the poses their flat falls came from with more falls per episode
     pose_edge: bool = False
+    # the policy's pose envelope while walking (LocomotionPolicy(walking_hip_rise=...)) [m];
+    # None: every command reaches the network as drawn. RMSE is always taken against the
+    # command as drawn
+    walking_hip_rise: float | None = WALKING_HIP_RISE_M
     seed: int = 0
 
 
@@ -216,7 +220,9 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
             )
         model.geom_solref[:, 0] = cfg.contact_timeconst
     data = mujoco.MjData(model)
-    policy = LocomotionPolicy(model, idx, policy_dir, symmetrize=cfg.symmetrize)
+    policy = LocomotionPolicy(
+        model, idx, policy_dir, symmetrize=cfg.symmetrize, walking_hip_rise=cfg.walking_hip_rise
+    )
     decim = int(round(policy.control_dt / model.opt.timestep))
     n_ctrl = int(round(cfg.episode_s / policy.control_dt))
     errs: dict[str, list[float]] = {k: [] for k in ("vx", "vy", "wz", "height", "pitch")}
@@ -358,6 +364,7 @@ def evaluate(cfg: EvalConfig, policy_dir: Path = DEFAULT_POLICY_DIR) -> dict[str
         "policy_leg_contact_timeconst_s": policy.cfg.leg_contact_timeconst,
         "symmetrize": cfg.symmetrize,
         "pose_edge": cfg.pose_edge,
+        "walking_hip_rise_m": cfg.walking_hip_rise,
         "wall_time_s": time.perf_counter() - t_wall,
         "policy_dir": str(policy_dir),
     }
@@ -408,6 +415,7 @@ def evaluate_seeds(
         "policy_leg_contact_timeconst_s",
         "symmetrize",
         "pose_edge",
+        "walking_hip_rise_m",
     )
     return {
         "seeds": seeds,

@@ -7,6 +7,7 @@ one `MjData`, runs onnxruntime at 50 Hz and writes the 12 leg PD targets into `d
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -26,6 +27,29 @@ from binwalker.robot.index import RobotIndex
 
 DEFAULT_POLICY_DIR = Path(__file__).resolve().parent.parent / "assets" / "locomotion"
 
+# While walking, the highest hip may rise at most this far above its nominal height [m] (see
+# `walking_pose_envelope`). The corners of the pose range (height +0.05 m with |pitch| 0.3 rad)
+# lift the rear or front hips 0.12 m, to 0.47 m, where a leg whose knee stops at -0.65 rad
+# reaches at most ~0.50 m: stance legs near full stretch while they sweep. The shipped policy
+# fell there (docs/benchmarks.md, Locomotion, twenty-fifth session).
+WALKING_HIP_RISE_M = 0.05
+HIP_X_M = float(np.abs(C.HIP_POS_BASE[:, 0]).max())  # hips ahead of / behind the base origin
+
+
+def walking_pose_envelope(
+    cmd: BaseCommand, max_hip_rise: float, min_height: float, walking: bool
+) -> BaseCommand:
+    """The command the policy is given: while `walking`, the height offset lowered (never
+    below `min_height`) so that the highest hip, `height + HIP_X_M * sin|pitch|` above its
+    nominal height, stays within `max_hip_rise`; the pitch and every pose while standing are
+    kept. Standing poses are where the IK asks for the corners (grasping)."""
+    if not walking:
+        return cmd
+    limit = max_hip_rise - HIP_X_M * np.sin(abs(cmd.pitch))
+    if cmd.height <= limit:
+        return cmd
+    return replace(cmd, height=float(max(limit, min_height)))
+
 
 def shipped_policy_available(policy_dir: Path = DEFAULT_POLICY_DIR) -> bool:
     """Whether `policy_dir` (default: the shipped one) holds a policy: policy.onnx + config.yaml."""
@@ -41,6 +65,10 @@ class LocomotionPolicy:
     shipped stage-7 network fell to its left in 3 of 4 falls; docs/benchmarks.md, Locomotion).
     The shipped policy is symmetric already (an actor symmetric by construction, trained with
     `--symmetry actor`; its ONNX graph computes the mean), so this changes nothing for it.
+
+    walking_hip_rise: the pose envelope while walking (`walking_pose_envelope`) in metres, None
+    to give the policy every command as it comes. `command` is the command as requested,
+    `policy_command` what the network sees.
     """
 
     def __init__(
@@ -50,8 +78,15 @@ class LocomotionPolicy:
         policy_dir: Path = DEFAULT_POLICY_DIR,
         num_threads: int = 1,
         symmetrize: bool = False,
+        walking_hip_rise: float | None = WALKING_HIP_RISE_M,
     ) -> None:
         import onnxruntime as ort
+
+        if walking_hip_rise is not None and not 0.0 <= walking_hip_rise <= 0.2:
+            raise ValueError(
+                f"walking_hip_rise must be in [0, 0.2] m or None (no envelope), got "
+                f"{walking_hip_rise}"
+            )
 
         onnx_path, cfg_path = policy_dir / "policy.onnx", policy_dir / "config.yaml"
         if not shipped_policy_available(policy_dir):
@@ -69,7 +104,9 @@ class LocomotionPolicy:
         self.model, self.idx = model, idx
         self.control_dt = self.cfg.physics_dt * self.cfg.decimation
         self.history = FrameHistory(1, self.cfg.history)
+        self.walking_hip_rise = walking_hip_rise
         self.command = BaseCommand()
+        self.policy_command = BaseCommand()
         self.action = np.zeros((1, 12), np.float32)
         self.t = 0.0
         self._fresh = True
@@ -83,9 +120,15 @@ class LocomotionPolicy:
 
     def set_command(self, cmd: BaseCommand) -> None:
         self.command = cmd
+        self.policy_command = cmd
+        if self.walking_hip_rise is not None:
+            vel = np.array([[cmd.vx, cmd.vy, cmd.wz]])
+            walking = bool(gait.is_moving_command(vel, self.cfg.gait)[0])
+            low = self.cfg.commands.height[0]
+            self.policy_command = walking_pose_envelope(cmd, self.walking_hip_rise, low, walking)
 
     def _cmd_array(self) -> np.ndarray:
-        c = self.command
+        c = self.policy_command
         return np.array([[c.vx, c.vy, c.wz, c.height, c.pitch]], np.float32)
 
     def _gait_state(self, cmd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

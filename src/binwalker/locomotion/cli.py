@@ -175,13 +175,19 @@ def _export(args: argparse.Namespace) -> int:
 
 def _eval(args: argparse.Namespace) -> int:
     from binwalker.locomotion.evaluate import EvalConfig, evaluate, evaluate_seeds
-    from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, WALKING_HIP_RISE_M
+    from binwalker.locomotion.policy import (
+        DEFAULT_POLICY_DIR,
+        WALKING_HIP_RISE_M,
+        check_walking_hip_rise,
+    )
 
     hip_rise = WALKING_HIP_RISE_M if args.walking_hip_rise is None else args.walking_hip_rise
     if args.no_pose_envelope and args.walking_hip_rise is not None:
         raise SystemExit("--walking-hip-rise and --no-pose-envelope exclude each other")
-    if not 0.0 <= hip_rise <= 0.2:
-        raise SystemExit(f"--walking-hip-rise {hip_rise} m: expected 0 to 0.2 m")
+    try:  # before any worker starts: one bound, the policy's own
+        check_walking_hip_rise(hip_rise)
+    except ValueError as e:
+        raise SystemExit(f"--walking-hip-rise: {e}") from None
 
     cfg = EvalConfig(
         terrain=args.terrain,

@@ -33,7 +33,17 @@ DEFAULT_POLICY_DIR = Path(__file__).resolve().parent.parent / "assets" / "locomo
 # reaches at most ~0.50 m: stance legs near full stretch while they sweep. The shipped policy
 # fell there (docs/benchmarks.md, Locomotion, twenty-fifth session).
 WALKING_HIP_RISE_M = 0.05
+MAX_WALKING_HIP_RISE_M = 0.2
 HIP_X_M = float(np.abs(C.HIP_POS_BASE[:, 0]).max())  # hips ahead of / behind the base origin
+
+
+def check_walking_hip_rise(value: float | None) -> None:
+    """Raise ValueError unless `value` is None (no envelope) or in [0, MAX_WALKING_HIP_RISE_M]."""
+    if value is not None and not 0.0 <= value <= MAX_WALKING_HIP_RISE_M:
+        raise ValueError(
+            f"walking_hip_rise must be in [0, {MAX_WALKING_HIP_RISE_M}] m or None (no envelope),"
+            f" got {value}"
+        )
 
 
 def walking_pose_envelope(
@@ -82,11 +92,7 @@ class LocomotionPolicy:
     ) -> None:
         import onnxruntime as ort
 
-        if walking_hip_rise is not None and not 0.0 <= walking_hip_rise <= 0.2:
-            raise ValueError(
-                f"walking_hip_rise must be in [0, 0.2] m or None (no envelope), got "
-                f"{walking_hip_rise}"
-            )
+        check_walking_hip_rise(walking_hip_rise)
 
         onnx_path, cfg_path = policy_dir / "policy.onnx", policy_dir / "config.yaml"
         if not shipped_policy_available(policy_dir):

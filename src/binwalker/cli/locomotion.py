@@ -152,6 +152,13 @@ def add_eval(commands: Commands, name: str, help_text: str) -> argparse.Argument
     p.add_argument("--push", type=number(0, 5), default=0.0, help="push magnitude [m/s]")
     p.add_argument("--step-height", type=number(0, 0.5), default=0.05, help="steps terrain [m]")
     p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
+    p.add_argument(
+        "--state",
+        choices=("estimator", "truth"),
+        default="truth",
+        help="what the policy observes: the robot's sensors and state estimator, or the "
+        "simulator's truth (default; falls and tracking are measured on the truth either way)",
+    )
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument(
         "--seeds",

@@ -157,12 +157,14 @@ class ProprioceptiveSensors:
     def _imu_ok(self, t: float) -> bool:
         return not any(a <= t < b for a, b in self._dropouts)
 
-    def read(self, data: mujoco.MjData) -> SensorFrame:
-        """The readings of the state at the start of the last `mj_step`; advances the biases."""
+    def read(self, data: mujoco.MjData, advance: bool = True) -> SensorFrame:
+        """The readings of the state at the start of the last `mj_step`; advances the biases
+        and the clock (not when `advance` is False: a reading of the state as it stands,
+        e.g. before the first step)."""
         imu, dt, s = self.cfg.imu, self.dt, data.sensordata
         n = self.rng.standard_normal(16)
         t = self.t
-        self.t += dt
+        self.t += dt if advance else 0.0
         ok = self._imu_ok(t)
         if ok:
             gyro = s[self._gyr] + self.gyro_bias + imu.gyro_noise_density / math.sqrt(dt) * n[0:3]
@@ -171,8 +173,9 @@ class ProprioceptiveSensors:
             )
         else:
             gyro = accel = np.full(3, np.nan)
-        self.gyro_bias = bias_walk(self.gyro_bias, imu.gyro_bias_walk, dt, n[6:9])
-        self.accel_bias = bias_walk(self.accel_bias, imu.accel_bias_walk, dt, n[9:12])
+        if advance:
+            self.gyro_bias = bias_walk(self.gyro_bias, imu.gyro_bias_walk, dt, n[6:9])
+            self.accel_bias = bias_walk(self.accel_bias, imu.accel_bias_walk, dt, n[9:12])
         q = quantise(s[self._q], self.cfg.encoder.quantum)
         qd = finite_difference(q, self._q_prev, dt)
         self._q_prev = q

@@ -24,6 +24,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from binwalker.estimation.onboard import Onboard, check_state_source
 from binwalker.locomotion.config import CommandRanges, sample_edge_pose
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
@@ -79,6 +80,10 @@ class EvalConfig:
     # None: every command reaches the network as drawn. RMSE is always taken against the
     # command as drawn
     walking_hip_rise: float | None = WALKING_HIP_RISE_M
+    # what the policy observes: "estimator" (the robot's simulated sensors and its state
+    # estimator, `estimation.onboard`, updated every physics step) or "truth" (the simulator's
+    # state). Tracking errors and falls are always measured on the truth
+    state: str = "truth"
     seed: int = 0
 
 
@@ -305,6 +310,9 @@ def evaluate(
         symmetrize=cfg.symmetrize,
         walking_hip_rise=cfg.walking_hip_rise,
     )
+    check_state_source(cfg.state)
+    if cfg.state == "estimator":
+        policy.state = Onboard(scene.model)
     swing = SwingMonitor(scene.model)
     tally = _Tally(monitor=monitor)
     for episode in range(cfg.episodes):
@@ -365,6 +373,9 @@ def _run_episode(
     rng = np.random.default_rng([cfg.seed, episode])
     pushes = _Pushes(cfg, np.random.default_rng([cfg.seed, episode, 1]))
     q_arm = _start_episode(cfg, scene, data, policy, swing, rng)
+    onboard = policy.state if isinstance(policy.state, Onboard) else None
+    if onboard is not None:  # its own noise stream per episode
+        onboard.start(data, seed=[cfg.seed, episode, 2])
     cmd = sample_command(rng, cfg, policy.cfg.commands)
     prev = cmd
     policy.set_command(cmd)
@@ -387,6 +398,8 @@ def _run_episode(
             tally.mirror_obs.append(policy.last_obs)
         for _ in range(decim):
             mujoco.mj_step(model, data)
+            if onboard is not None:
+                onboard.step(data)
         swing.update(data, in_swing, cmd.vx, scene.ground_height)
         since_change += policy.control_dt
         qp = data.qpos[idx.base_qpos]
@@ -469,6 +482,7 @@ def _report(
         "tracking_gain": tracking_gains(tally.pose_pairs),
         "swing": swing.summary(),
         "terrain": cfg.terrain,
+        "state": cfg.state,
         "push_m_s": cfg.push,
         "push_jitter_s": cfg.push_jitter_s,
         "episode_s": cfg.episode_s,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from dataclasses import replace
 from pathlib import Path
+from typing import Protocol
 
 import mujoco
 import numpy as np
@@ -67,6 +68,15 @@ def shipped_policy_available(policy_dir: Path = DEFAULT_POLICY_DIR) -> bool:
     return (policy_dir / "policy.onnx").is_file() and (policy_dir / "config.yaml").is_file()
 
 
+class ProprioSource(Protocol):
+    """What the policy observes of the robot when it does not read the simulator: base linear
+    velocity [m/s], angular rate [rad/s] and gravity direction in the base frame, leg joint
+    angles minus the default pose [rad] and velocities [rad/s], each (1, n)
+    (`estimation.onboard.Onboard`)."""
+
+    def policy_inputs(self) -> tuple[np.ndarray, ...]: ...
+
+
 class LocomotionPolicy:
     """LegController running the exported RL policy.
 
@@ -113,6 +123,7 @@ class LocomotionPolicy:
         self._fresh = True
         self.last_obs: np.ndarray | None = None  # the observation of the last update
         self.symmetrize = symmetrize
+        self.state: ProprioSource | None = None  # None: observe the simulator's truth
 
     def reset(self, data: mujoco.MjData) -> None:
         self.action[:] = 0.0
@@ -143,15 +154,20 @@ class LocomotionPolicy:
         return gait.desired_contact(phases, moving, self.cfg.gait)[0] < 0.5
 
     def observe(self, data: mujoco.MjData) -> np.ndarray:
-        """Actor observation (1, 5 * 58 + 6) from the simulator state, as in training."""
-        qp = data.qpos[None, self.idx.base_qpos]
-        qv = data.qvel[None, self.idx.base_qvel]
-        lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6])
+        """Actor observation (1, 5 * 58 + 6), as in training: base velocity, rate, gravity and
+        leg joints from `state` when set (the robot's sensors and estimator, `ProprioSource`),
+        else from the simulator state; the arm joints from `data`."""
+        if self.state is not None:  # what the robot's own sensors and estimator say
+            lin_b, ang_b, grav_b, q_rel, qd = self.state.policy_inputs()
+        else:  # the simulator's truth
+            qp = data.qpos[None, self.idx.base_qpos]
+            qv = data.qvel[None, self.idx.base_qvel]
+            lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6])
+            q_rel = data.qpos[None, self.idx.leg_qpos] - C.LEG_DEFAULT_Q
+            qd = data.qvel[None, self.idx.leg_qvel]
         cmd = self._cmd_array()
         phases, moving = self._gait_state(cmd)
         clock = gait.clock_features(phases, moving)
-        q_rel = data.qpos[None, self.idx.leg_qpos] - C.LEG_DEFAULT_Q
-        qd = data.qvel[None, self.idx.leg_qvel]
         frame = proprio_frame(lin_b, ang_b, grav_b, cmd, q_rel, qd, self.action, clock)
         if self._fresh:
             self.history.reset(np.array([0]), frame)

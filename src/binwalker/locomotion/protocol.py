@@ -46,6 +46,7 @@ class EvalProtocol:
     pose_edge: bool = False  # stress test: raised, strongly pitched poses
     walking_hip_rise: float | None = None  # pose envelope [m] (None: the policy's, 0.05)
     no_pose_envelope: bool = False  # every command reaches the network as drawn
+    state: str = "truth"  # what the policy observes: "estimator" or "truth"
     seed: int = 0
     seeds: list[int] | None = None  # run these seeds instead of `seed`, pooled
     jobs: int = 1  # with `seeds`: processes at a time
@@ -79,10 +80,13 @@ def eval_config(p: EvalProtocol) -> EvalConfig:
         fixed_wz=p.fixed_wz,
         step_height=p.step_height,
         spawn_spread=p.spawn_spread,
+        state=p.state,
         seed=p.seed,
     )
     if cfg.fixed_vx is None:
         cfg.fixed_vx = FIXED_VX_BY_TERRAIN.get(cfg.terrain)
+    if p.state not in ("estimator", "truth"):
+        raise ProtocolError(f"--state {p.state!r}: expected estimator or truth")
     if not 0.0 <= cfg.step_height <= MAX_STEP_HEIGHT_M:
         raise ProtocolError(f"--step-height {cfg.step_height} m: expected 0 to 0.2 m")
     return cfg

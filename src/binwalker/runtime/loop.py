@@ -3,7 +3,8 @@
 Rates (all derived from the model timestep, no wall clock, no threads):
 
 - physics: `mj_step` every `model.opt.timestep` (0.002 s = 500 Hz); legs, arm and gripper are
-  MuJoCo position actuators, i.e. PD servos evaluated inside the physics step;
+  MuJoCo position actuators, i.e. PD servos evaluated inside the physics step; after each
+  step the robot's sensors are read and its state estimator updated (`state`, 500 Hz);
 - leg controller and mission: every `legs.control_dt` (0.02 s = 50 Hz); the mission's output
   (velocity + height/pitch command, arm and gripper joint targets) is applied right before the
   leg controller's `update`;
@@ -102,13 +103,25 @@ class LoopStats:
 def proprio_from_data(
     data: mujoco.MjData, idx: RobotIndex, ground_z: Callable[[float, float], float] | None = None
 ) -> Proprio:
-    """The robot's state estimate: base pose and arm/gripper joints (read from the simulator,
-    standing in for the robot's odometry and joint encoders)."""
+    """The simulator's truth as the mission's state: base pose and arm/gripper joints."""
     p = data.qpos[idx.base_qpos[:3]].copy()
-    quat = data.qpos[idx.base_qpos[3:]]
     R = np.zeros(9)
-    mujoco.mju_quat2Mat(R, quat)
-    R = R.reshape(3, 3)
+    mujoco.mju_quat2Mat(R, data.qpos[idx.base_qpos[3:]])
+    return proprio_at(float(data.time), p, R.reshape(3, 3), data, idx, ground_z)
+
+
+def proprio_at(
+    t: float,
+    p: np.ndarray,
+    R: np.ndarray,
+    data: mujoco.MjData,
+    idx: RobotIndex,
+    ground_z: Callable[[float, float], float] | None = None,
+) -> Proprio:
+    """The mission's state with the base at position `p` (3,) [m] and rotation `R` (3, 3)
+    (world from base): the robot's estimate, or the truth; arm and gripper angles from the
+    joints' encoders (read from `data`: the arm's encoders are exact to the servos' needs);
+    the ground height under the base from `ground_z` (0 when None)."""
     yaw = math.atan2(R[1, 0], R[0, 0])
     pitch = math.asin(float(np.clip(-R[2, 0], -1.0, 1.0)))
     tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
@@ -116,16 +129,26 @@ def proprio_from_data(
     q_grip = float(data.qpos[idx.gripper_qpos]) if idx.gripper_qpos is not None else 0.0
     gz = 0.0 if ground_z is None else float(ground_z(float(p[0]), float(p[1])))
     return Proprio(
-        t=float(data.time),
-        p_world=p,
+        t=t,
+        p_world=np.asarray(p, float).copy(),
         yaw=yaw,
         pitch=pitch,
         tilt=tilt,
         q_arm=q_arm,
         q_gripper=q_grip,
-        R_world_base=R,
+        R_world_base=np.asarray(R, float).copy(),
         ground_z=gz,
     )
+
+
+class StateSource(Protocol):
+    """The robot's own state knowledge, updated after every physics step
+    (`estimation.onboard.Onboard`, optionally behind a `estimation.localisation.Localiser`):
+    `pose()` -> (position (3,) [m], rotation (3, 3) world from base) in the map frame."""
+
+    def step(self, data: mujoco.MjData) -> object: ...
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 class RuntimeLoop:
@@ -144,8 +167,10 @@ class RuntimeLoop:
         observers: tuple[Observer, ...] = (),
         ground_z: Callable[[float, float], float] | None = None,
         arm_servo: ArmServo | None = None,
+        state: StateSource | None = None,
     ) -> None:
         self.model, self.data, self.idx = model, data, idx
+        self.state = state  # None: the mission reads the simulator's truth
         self.arm_servo = arm_servo
         self.legs, self.brain = legs, brain
         self.camera, self.perceiver = camera, perceiver
@@ -181,7 +206,11 @@ class RuntimeLoop:
         return 1.0 / (self.camera_decimation * self.physics_dt)
 
     def proprio(self) -> Proprio:
-        return proprio_from_data(self.data, self.idx, self.ground_z)
+        """The mission's view of the robot: the state source's pose, else the truth."""
+        if self.state is None:
+            return proprio_from_data(self.data, self.idx, self.ground_z)
+        p, R = self.state.pose()
+        return proprio_at(self.t, p, R, self.data, self.idx, self.ground_z)
 
     def _clock(self, key: str, t0: float) -> float:
         now = time.perf_counter()
@@ -226,6 +255,8 @@ class RuntimeLoop:
         t_before = float(data.time)
         for _ in range(self.control_decimation):
             mujoco.mj_step(self.model, data)
+            if self.state is not None:
+                self.state.step(data)
         self._check_stable(t_before)
         self._step += self.control_decimation
         self.stats.physics_steps += self.control_decimation

@@ -1,0 +1,90 @@
+"""The deployed robot's own state knowledge in the loop: the policy observing the estimator
+(`estimation.onboard.Onboard`) instead of the simulator's truth."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from binwalker.errors import UserError
+from binwalker.estimation.onboard import Onboard, check_state_source
+from binwalker.locomotion.interface import BaseCommand
+from binwalker.locomotion.policy import shipped_policy_available
+from binwalker.robot import constants as C
+
+needs_policy = pytest.mark.skipif(not shipped_policy_available(), reason="no shipped policy")
+
+
+def test_state_source_names_are_checked() -> None:
+    assert check_state_source("truth") == "truth"
+    with pytest.raises(UserError, match="estimator, truth"):
+        check_state_source("gps")
+
+
+@pytest.fixture(scope="module")
+def scene():
+    from binwalker.estimation.episode import deployment_scene
+    from binwalker.locomotion.evaluate import EvalConfig
+
+    return deployment_scene(EvalConfig(), load=False)
+
+
+def _stand(scene, data: mujoco.MjData) -> None:
+    mujoco.mj_resetData(scene.model, data)
+    data.qpos[scene.index.base_qpos[:3]] = (0.3, -0.2, 0.42)
+    yaw = 0.7
+    data.qpos[scene.index.base_qpos[3:]] = (np.cos(yaw / 2), 0.0, 0.0, np.sin(yaw / 2))
+    data.qpos[scene.index.leg_qpos] = C.LEG_DEFAULT_Q
+    data.qpos[scene.index.arm_qpos] = C.ARM_REST_Q
+    mujoco.mj_forward(scene.model, data)
+
+
+def test_onboard_starts_at_the_true_pose_and_reads_before_it_steps(scene) -> None:
+    data = mujoco.MjData(scene.model)
+    onboard = Onboard(scene.model, seed=1)
+    with pytest.raises(RuntimeError, match="start"):
+        onboard.policy_inputs()
+    _stand(scene, data)
+    onboard.start(data)
+    p, R = onboard.pose()
+    assert np.allclose(p, (0.3, -0.2, 0.42))
+    assert np.isclose(np.arctan2(R[1, 0], R[0, 0]), 0.7)
+    lin, ang, grav, q_rel, qd = onboard.policy_inputs()
+    assert lin.shape == ang.shape == grav.shape == (1, 3)
+    assert q_rel.shape == qd.shape == (1, 12)
+    assert np.allclose(grav, (0.0, 0.0, -1.0))
+    assert np.abs(q_rel).max() < 1e-3  # encoders quantised at the default pose
+
+
+@needs_policy
+def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -> None:
+    from binwalker.locomotion.policy import LocomotionPolicy
+
+    model, idx = scene.model, scene.index
+    data = mujoco.MjData(model)
+    policy = LocomotionPolicy(model, idx)
+    onboard = Onboard(model, seed=3)
+    policy.state = onboard
+    _stand(scene, data)
+    policy.reset(data)
+    onboard.start(data)
+    policy.set_command(BaseCommand(vx=0.4, wz=0.2))
+    decim = round(policy.control_dt / model.opt.timestep)
+    p0 = data.qpos[idx.base_qpos[:3]].copy()
+    vx = []
+    for _ in range(int(4.0 / policy.control_dt)):
+        policy.update(data)
+        for _ in range(decim):
+            mujoco.mj_step(model, data)
+            onboard.step(data)
+        R = data.xmat[idx.base_body].reshape(3, 3)
+        vx.append((R.T @ data.qvel[idx.base_qvel[:3]])[0])
+    assert onboard.updates == int(4.0 / policy.control_dt) * decim
+    assert data.qpos[idx.base_qpos[2]] > 0.3  # standing
+    assert abs(np.mean(vx[100:]) - 0.4) < 0.1  # tracks the command on its estimated speed
+    p_est, _ = onboard.pose()
+    p = data.qpos[idx.base_qpos[:3]]
+    walked = np.linalg.norm((p - p0)[:2])
+    assert walked > 1.0
+    assert np.linalg.norm((p_est - p)[:2]) < 0.05 * walked

@@ -88,3 +88,77 @@ def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -
     walked = np.linalg.norm((p - p0)[:2])
     assert walked > 1.0
     assert np.linalg.norm((p_est - p)[:2]) < 0.05 * walked
+
+
+def test_a_mission_run_on_the_estimator_reports_how_far_its_belief_was() -> None:
+    from binwalker.locomotion.interface import StandingLegs
+    from binwalker.mission import scenario as scn
+    from binwalker.mission.adapters import Subsystems
+    from binwalker.mission.run import RunOptions, run_scenario
+    from binwalker.world.scene import build_scene
+
+    sc = scn.builtin("demo_picnic")
+    scene = build_scene(sc.scene)
+    subs = Subsystems(
+        StandingLegs(scene.model, scene.index),
+        False,
+        "cannot walk",
+        None,
+        "-",
+        None,
+        None,
+        "no perception",
+    )
+    rep = run_scenario(sc, RunOptions(subsystems=subs, state="estimator"))
+    assert rep["state"] == "estimator"
+    est = rep["estimation"]
+    assert set(est) == {
+        "position_error_m_final",
+        "position_error_m_max",
+        "yaw_error_deg_final",
+        "distance_walked_m",
+        "tag_fixes",
+    }
+    # standing still: the odometry stays where the operator put the robot
+    assert 0.0 <= est["position_error_m_final"] <= est["position_error_m_max"] < 0.02
+    assert abs(est["yaw_error_deg_final"]) < 1.0
+    truth = run_scenario(sc, RunOptions(subsystems=subs, state="truth"))
+    assert truth["estimation"] is None and truth["state"] == "truth"
+
+
+def test_the_runtime_loop_gives_the_mission_the_state_sources_pose() -> None:
+    from binwalker.locomotion.interface import StandingLegs
+    from binwalker.mission import scenario as scn
+    from binwalker.runtime.loop import RuntimeLoop
+    from binwalker.world.scene import build_scene
+
+    scene = build_scene(scn.builtin("demo_picnic").scene)
+    data = mujoco.MjData(scene.model)
+    scene.reset(data)
+
+    class Shifted:
+        steps = 0
+
+        def step(self, data: mujoco.MjData) -> None:
+            self.steps += 1
+
+        def pose(self) -> tuple[np.ndarray, np.ndarray]:
+            return np.array([1.0, 2.0, 0.4]), np.eye(3)
+
+    class Idle:
+        wants_perception = False
+        finished = False
+
+        def tick(self, proprio):
+            from binwalker.runtime.loop import Actuation
+
+            self.seen = proprio
+            return Actuation(BaseCommand(), None, None)
+
+    state, brain = Shifted(), Idle()
+    loop = RuntimeLoop(
+        scene.model, data, scene.index, StandingLegs(scene.model, scene.index), brain, state=state
+    )
+    loop.control_tick()
+    assert state.steps == loop.control_decimation
+    assert np.allclose(brain.seen.p_world, (1.0, 2.0, 0.4)) and brain.seen.yaw == 0.0

@@ -20,10 +20,21 @@ from binwalker.cli.common import (
     positive,
     print_json,
 )
+from binwalker.estimation.onboard import STATE_SOURCES
 from binwalker.mission.demo import DEMO_COLLECT
 from binwalker.mission.scenario import SUITES
 
 SEGMENTERS = ("auto", "yolo", "gt")  # auto: YOLO when a detector is installed, else gt
+
+
+def add_state(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--state",
+        choices=STATE_SOURCES,
+        default="truth",
+        help="what the robot knows of its own state: its sensors and state estimator "
+        "(the policy's velocities, the mission's pose by odometry) or the simulator's truth",
+    )
 
 
 def add_demo(commands: Commands) -> argparse.ArgumentParser:
@@ -37,6 +48,7 @@ def add_demo(commands: Commands) -> argparse.ArgumentParser:
         help=f"end the search once N items are collected (default {DEMO_COLLECT}, the demo's "
         "bottles; 0: search the whole picnic area)",
     )
+    add_state(p)
     views.add_no_plots(p)
     views.add_rerun(p)
     p.set_defaults(func=cmd_demo)
@@ -48,7 +60,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from binwalker.mission.report_text import run_summary
 
     run_dir, report, files = run_demo(
-        args.out, seed=args.seed, collect=args.collect, outputs=views.outputs(args)
+        args.out,
+        seed=args.seed,
+        collect=args.collect,
+        outputs=views.outputs(args),
+        state=args.state,
     )
     print(run_summary(report))
     print(f"demo output in {run_dir}: " + ", ".join(f.name for f in files))
@@ -87,6 +103,7 @@ def add_run(commands: Commands) -> argparse.ArgumentParser:
         default=None,
         help="locomotion policy folder (policy.onnx + config.yaml; default: shipped)",
     )
+    add_state(p)
     views.add_out(p, "report.json, scenario.yaml, map.png")
     views.add_rerun(p)
     p.set_defaults(func=cmd_run)
@@ -127,6 +144,7 @@ def add_benchmark(commands: Commands) -> argparse.ArgumentParser:
         default=None,
         help="locomotion policy folder (policy.onnx + config.yaml; default: shipped)",
     )
+    add_state(p)
     add_ray(p, "scenarios")
     views.add_out(p, "report.json, benchmark.png")
     p.set_defaults(func=cmd_benchmark)
@@ -151,6 +169,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         policy_dir=args.policy,
         jobs=args.jobs,
         ray=args.ray,
+        state=args.state,
     )
     if args.json:
         print_json(result)

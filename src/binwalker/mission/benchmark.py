@@ -9,7 +9,7 @@ from typing import Any
 from binwalker.mission.scenario import SUITES, Scenario
 
 # one benchmark job: the scenario, the segmenter name, the locomotion policy folder (or None)
-Job = tuple[Scenario, str, str | None]
+Job = tuple[Scenario, str, str | None, str]  # scenario, segmenter, policy folder, state
 
 # the report fields copied into a benchmark row, in this order
 ROW_FIELDS = (
@@ -44,8 +44,8 @@ def run_one(job: Job) -> dict[str, Any]:
     """One benchmark scenario (a top-level function: it runs in worker processes too)."""
     from binwalker.mission.run import RunOptions, run_scenario
 
-    sc, segmenter, policy_dir = job
-    return run_scenario(sc, RunOptions(segmenter=segmenter, policy_dir=policy_dir))
+    sc, segmenter, policy_dir, state = job
+    return run_scenario(sc, RunOptions(segmenter=segmenter, policy_dir=policy_dir, state=state))
 
 
 def reports(jobs: list[Job], n_jobs: int, ray: str | None = None) -> Iterator[dict[str, Any]]:
@@ -105,6 +105,7 @@ def benchmark(
     jobs: int = 1,
     on_report: Callable[[str, Scenario, dict[str, Any]], None] | None = None,
     ray: str | None = None,
+    state: str = "truth",
 ) -> dict[str, Any]:
     """Run the shipped suites; per suite: items_success_rate (collected and unloaded),
     cycle_time_s_mean, scenarios, plus totals and one row per scenario. `jobs` scenarios run
@@ -112,14 +113,14 @@ def benchmark(
     scenario grow when the processes share cores). `progress`: one line per scenario on
     stderr as it ends; `on_report(suite, scenario, report)` is called then too. `ray`: run
     the scenarios on that Ray cluster instead (`runtime.executor.map_jobs`; the same
-    reports)."""
+    reports). `state`: what the robot knows of its own state (`run.RunOptions.state`)."""
     from binwalker.mission import scenario as scn
 
     out: dict[str, Any] = {}
     for name in suite_names:
         scenarios = scn.suite(name)[: limit or None]
         rows, reps = [], []
-        suite_jobs = [(sc, segmenter, policy_dir) for sc in scenarios]
+        suite_jobs = [(sc, segmenter, policy_dir, state) for sc in scenarios]
         # the local pool is `reports(jobs, n)`, as test doubles of `reports` take it
         reps_in_order = reports(suite_jobs, jobs, ray)
         for sc, rep in zip(scenarios, reps_in_order, strict=True):

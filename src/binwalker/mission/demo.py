@@ -19,6 +19,7 @@ def run_demo(
     policy_dir: str | None = None,
     collect: int | None = DEMO_COLLECT,
     outputs: Outputs | None = None,
+    state: str = "truth",
 ) -> tuple[Path, dict[str, Any], list[Path]]:
     """The built-in picnic scenario (three bottles, unloading), headless, with progress on
     stderr; writes report.json, scenario.yaml, demo.mp4 and map.png into a new run folder
@@ -26,7 +27,8 @@ def run_demo(
 
     collect: the search ends once this many items are collected (0 or None: it covers the
     whole picnic area, ~150 s more of simulated time, as the benchmark suites do).
-    outputs: plots, Rerun log and progress bars (its `folder` is the new run folder)."""
+    outputs: plots, Rerun log and progress bars (its `folder` is the new run folder).
+    state: what the robot knows of its own state (`run.RunOptions.state`)."""
     from binwalker.mission import scenario as scn
     from binwalker.mission.run import RunOptions, mission_config
     from binwalker.world.scene import picnic_config
@@ -44,6 +46,7 @@ def run_demo(
         segmenter=segmenter,
         policy_dir=policy_dir,
         mission=mission_config(collect),
+        state=state,
     )
     outputs = Outputs() if outputs is None else outputs
     report, files = run_recorded(sc, opts, _in_folder(outputs, run_dir))

@@ -38,6 +38,7 @@ class RunRequest:
     progress: bool = True  # transitions on stderr while it runs
     policy: str | None = None  # locomotion policy folder
     collect: int | None = None  # end the search once this many items are collected
+    state: str = "truth"  # what the robot knows of its own state: "estimator" or "truth"
 
 
 def load_scenario(arg: str) -> Scenario:
@@ -83,6 +84,7 @@ def prepare_run(req: RunRequest) -> tuple[Scenario, RunOptions]:
         progress=req.progress,
         policy_dir=req.policy,
         mission=mission_config(req.collect),
+        state=req.state,
     )
     return scenario, opts
 

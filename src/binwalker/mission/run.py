@@ -20,6 +20,7 @@ import numpy as np
 
 from binwalker.mission.adapters import Subsystems, make_all
 from binwalker.mission.controller import MissionConfig, MissionController, map_from_scene
+from binwalker.mission.onboard_state import EstimationWatch, make_state
 from binwalker.mission.scenario import Scenario
 from binwalker.mission.scoring import Scorer, as_dicts, item_reports
 from binwalker.mission.teleop import Operator
@@ -52,6 +53,9 @@ class RunOptions:
     progress_bar: bool = False  # a bar over simulated time (a terminal on stderr)
     progress_total_s: float | None = None  # the bar's end [s] (None: unknown)
     policy_dir: str | None = None  # locomotion policy folder (default: the shipped one)
+    # what the robot knows of its own state: "estimator" (its sensors and state estimator:
+    # the policy's velocities and the mission's pose) or "truth" (the simulator's)
+    state: str = "truth"
     mission: MissionConfig = field(default_factory=MissionConfig)
     # injected subsystems or a factory scene -> Subsystems (tests); default: adapters.make_all
     subsystems: Subsystems | Callable[[Scene], Subsystems] | None = None
@@ -74,9 +78,13 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     scene.reset(data)
     subs = _subsystems(scene, scenario, opts)
     subs.legs.reset(data)
+    state = make_state(scene, data, subs.legs, opts.state, scenario.seed)
     mission = _mission(scenario, scene, subs, opts)
     scorer = Scorer(scene, data)
     observers, recorder = _observers(scene, mission, scorer, opts, subs.perceiver)
+    watch = None if state is None else EstimationWatch(state, scene.index.base_qpos)
+    if watch is not None:
+        observers.append(watch.observer())
     loop = RuntimeLoop(
         scene.model,
         data,
@@ -89,6 +97,7 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
         observers=tuple(observers),
         ground_z=scene.ground_height,
         arm_servo=_arm_servo(),
+        state=state,
     )
     mission.notes.extend(scenario.warnings)  # what the layout check found questionable
     signal_name = _drive(loop, mission, scenario.time_limit_s, opts, recorder)
@@ -99,6 +108,8 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     report["segmenter"] = subs.segmenter or None
     report["locomotion"] = type(getattr(subs.legs, "inner", subs.legs)).__name__
     report["stand_ups"] = int(getattr(subs.legs, "stand_ups", 0))
+    report["state"] = opts.state
+    report["estimation"] = None if watch is None else watch.report(data)
     return report
 
 

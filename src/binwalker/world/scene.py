@@ -13,6 +13,14 @@ import numpy as np
 
 from binwalker.robot.assembly import RobotConfig, build_robot_spec
 from binwalker.robot.index import RobotIndex
+from binwalker.world.fiducials import (
+    STATION_TAG_ID,
+    STATION_TAG_SIZE_M,
+    Landmark,
+    add_landmark,
+    add_tag_geom,
+    station_tag_pose,
+)
 from binwalker.world.litter import LITTER_TYPES, add_litter
 from binwalker.world.terrain import (
     TERRAINS,
@@ -65,6 +73,7 @@ class SceneConfig:
     station: Pose2D | None = field(default_factory=lambda: Pose2D(4.0, -2.0, 0.0))
     obstacles: tuple[Obstacle, ...] = ()
     litter: tuple[LitterPlacement, ...] = ()
+    landmarks: tuple[Landmark, ...] = ()  # tags on posts at known map poses
     robot_cfg: RobotConfig = field(default_factory=RobotConfig)
     rough: RoughTerrainConfig = field(default_factory=RoughTerrainConfig)
 
@@ -177,8 +186,9 @@ def _add_obstacle(spec: mujoco.MjSpec, ob: Obstacle, k: int, z0: float) -> None:
         _wood(body, list(half), list(pos))
 
 
-def _add_station(spec: mujoco.MjSpec, pose: Pose2D, z0: float) -> None:
-    """External litter box: an open-top box of STATION_SIZE at `pose`."""
+def add_station(spec: mujoco.MjSpec, pose: Pose2D, z0: float) -> None:
+    """External litter box: an open-top box of STATION_SIZE at `pose`, its tag on the end
+    wall at local -x (`world.fiducials`)."""
     lx, ly, hz = STATION_SIZE
     quat = [np.cos(pose.yaw / 2), 0, 0, np.sin(pose.yaw / 2)]
     body = spec.worldbody.add_body(name=STATION_BODY, pos=[pose.x, pose.y, z0], quat=quat)
@@ -200,6 +210,8 @@ def _add_station(spec: mujoco.MjSpec, pose: Pose2D, z0: float) -> None:
         pos=[0, 0, hz / 2],
         rgba=[0, 0, 0, 0],
     )
+    T_tag = station_tag_pose(pose.x, pose.y, pose.yaw, z0)
+    add_tag_geom(spec, STATION_TAG_ID, STATION_TAG_SIZE_M, T_tag)
 
 
 def build_scene(cfg: SceneConfig) -> Scene:
@@ -235,7 +247,9 @@ def build_scene(cfg: SceneConfig) -> Scene:
     for k, ob in enumerate(cfg.obstacles):
         _add_obstacle(spec, ob, k, ground(ob.x, ob.y))
     if cfg.station is not None:
-        _add_station(spec, cfg.station, ground(cfg.station.x, cfg.station.y))
+        add_station(spec, cfg.station, ground(cfg.station.x, cfg.station.y))
+    for lm in cfg.landmarks:
+        add_landmark(spec, lm, ground(lm.x, lm.y))
     names = []
     for k, item in enumerate(cfg.litter):
         name = f"litter{k}_{item.type}"

@@ -1,15 +1,27 @@
-"""The robot's prior map of a site: obstacle footprints, the station, bounds and elevation.
+"""The robot's prior map of a site: obstacle footprints, the station, bounds, elevation and
+the known fiducial tags.
 
-The mission plans on this map only; it never holds the litter's true poses. World frame:
-x, y [m], yaw [rad].
+The mission plans on this map only; it never holds the litter's true poses. World frame (the
+map frame): x, y [m], yaw [rad].
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from binwalker.mission.planning import Footprint, footprints
+from binwalker.world.fiducials import (
+    LANDMARK_POST_HALF,
+    LANDMARK_TAG_SIZE_M,
+    STATION_TAG_ID,
+    Landmark,
+    landmark_pose,
+    plate_half,
+    station_tag_pose,
+)
 from binwalker.world.scene import Obstacle, Pose2D
 from binwalker.world.terrain import Heightfield
 
@@ -25,6 +37,9 @@ class MapInfo:
     # the site's elevation map (rough ground), as a robot that surveyed the site has it; the
     # planner keeps clear of its step edges (`NavigationConfig.step_margin`); None: flat
     elevation: Heightfield | None = None
+    # T_map_tag (4, 4) of each known tag id: the station's and the landmarks' (tag frame of
+    # `perception.tags`: x right, y up, z out of the printed face)
+    tags: Mapping[int, np.ndarray] = field(default_factory=dict)
 
     def is_station(self, fp: Footprint) -> bool:
         """Whether footprint `fp` is the station box's (centred on the station pose)."""
@@ -38,11 +53,39 @@ def map_from_scene(
     robot: Pose2D,
     margin: float = 1.5,
     elevation: Heightfield | None = None,
+    landmarks: Iterable[Landmark] = (),
 ) -> MapInfo:
-    """The prior map of a scenario: obstacles, station and ground elevation (never litter);
-    the bounds enclose every footprint and the robot's start, grown by `margin` [m]."""
-    prints = footprints(obstacles, station)
+    """The prior map of a scenario: obstacles, station, landmark posts, ground elevation and
+    the tags' poses (never litter); the bounds enclose every footprint and the robot's start,
+    grown by `margin` [m]."""
+    landmarks = tuple(landmarks)
+    prints = footprints(obstacles, station) + [landmark_footprint(lm) for lm in landmarks]
     xs = [robot.x] + [p.x for p in prints]
     ys = [robot.y] + [p.y for p in prints]
     bounds = (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin)
-    return MapInfo(tuple(prints), station, bounds, robot, elevation)
+    tags = tag_poses(station, landmarks, elevation)
+    return MapInfo(tuple(prints), station, bounds, robot, elevation, tags)
+
+
+def tag_poses(
+    station: Pose2D | None, landmarks: Iterable[Landmark], elevation: Heightfield | None = None
+) -> dict[int, np.ndarray]:
+    """T_map_tag (4, 4) of the station's tag and of each landmark's, by tag id."""
+
+    def ground(x: float, y: float) -> float:
+        return 0.0 if elevation is None else float(elevation.height_at(x, y))
+
+    out = {}
+    if station is not None:
+        z0 = ground(station.x, station.y)
+        out[STATION_TAG_ID] = station_tag_pose(station.x, station.y, station.yaw, z0)
+    for lm in landmarks:
+        out[lm.id] = landmark_pose(lm, ground(lm.x, lm.y))
+    return out
+
+
+def landmark_footprint(lm: Landmark) -> Footprint:
+    """A landmark's board and post seen from above (the board's width, the post's depth)."""
+    return Footprint(
+        lm.x, lm.y, lm.yaw + np.pi / 2, plate_half(LANDMARK_TAG_SIZE_M), 2 * LANDMARK_POST_HALF
+    )

@@ -130,6 +130,7 @@ def _mission(
         scenario.scene.station,
         scenario.scene.robot,
         elevation=scene.heightfield,
+        landmarks=scenario.scene.landmarks,
     )
     perc_note = subs.perception_reason if subs.perceiver is None else ""
     mission = MissionController(

@@ -12,6 +12,8 @@ Schema (all poses in the world frame, x/y [m], yaw [rad]):
       - {type: bottle_500ml, x: 1.2, y: 0.1, yaw: 0.5}
     obstacles:                 # list, may be empty
       - {type: bench, x: 0.8, y: 2.6, yaw: 0.0}
+    landmarks:                 # optional list of tags on posts (`world.fiducials.Landmark`)
+      - {id: 1, x: 3.0, y: 2.0, z: 0.2, yaw: 3.14}   # tag centre z above ground, facing yaw
 
 Every error names the field (`litter[2].type`) and what is expected.
 """
@@ -29,6 +31,8 @@ import yaml
 from binwalker import strict_yaml
 from binwalker.errors import UserError
 from binwalker.mission.site_checks import check_site
+from binwalker.perception.tags import N_TAG_IDS
+from binwalker.world.fiducials import STATION_TAG_ID, Landmark, landmark_z_range
 from binwalker.world.litter import LITTER_TYPES
 from binwalker.world.scene import (
     OBSTACLE_TYPES,
@@ -39,9 +43,22 @@ from binwalker.world.scene import (
 )
 from binwalker.world.terrain import TERRAINS
 
-_TOP_KEYS = ("name", "seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
+_TOP_KEYS = (
+    "name",
+    "seed",
+    "terrain",
+    "time_limit_s",
+    "robot",
+    "station",
+    "litter",
+    "obstacles",
+    "landmarks",
+)
 _REQUIRED = ("seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
 _POSE_KEYS = ("x", "y", "yaw")
+_LANDMARK_KEYS = ("id", "x", "y", "z", "yaw")
+MAX_LANDMARK_M = 100.0  # landmarks within this distance of the origin, as every site pose
+LANDMARK_CLEARANCE_M = 0.6  # from the robot's start and the station's centre
 MAX_TIME_LIMIT_S = 3600.0  # one hour of simulated time
 
 
@@ -81,7 +98,16 @@ class Scenario:
             "obstacles": [
                 {"type": ob.type, **pose(Pose2D(ob.x, ob.y, ob.yaw))} for ob in s.obstacles
             ],
-        }
+        } | (
+            {
+                "landmarks": [
+                    {"id": lm.id, "x": lm.x, "y": lm.y, "z": lm.z, "yaw": lm.yaw}
+                    for lm in s.landmarks
+                ]
+            }
+            if s.landmarks
+            else {}
+        )
 
 
 def _shown(value: Any, limit: int = 60) -> str:
@@ -149,6 +175,43 @@ def _typed_list(
     return out
 
 
+def _landmarks(
+    source: str, value: Any, robot: Pose2D, station: Pose2D | None
+) -> tuple[Landmark, ...]:
+    """The `landmarks` list: unique tag ids other than the station's, finite numbers within
+    MAX_LANDMARK_M of the origin, the tag's centre height within `landmark_z_range`, posts
+    clear of the robot's start and the station."""
+    if not isinstance(value, list):
+        raise _fail(source, "landmarks", "a list (possibly empty)", value)
+    out: list[Landmark] = []
+    z_lo, z_hi = landmark_z_range()
+    for k, entry in enumerate(value):
+        f = f"landmarks[{k}]"
+        m = _mapping(source, f, entry, _LANDMARK_KEYS, ("id", "x", "y", "z"))
+        tag_id = m["id"]
+        if isinstance(tag_id, bool) or not isinstance(tag_id, int) or not 0 <= tag_id < N_TAG_IDS:
+            raise _fail(source, f"{f}.id", f"an integer tag id in 0..{N_TAG_IDS - 1}", tag_id)
+        if tag_id == STATION_TAG_ID:
+            raise _fail(
+                source, f"{f}.id", f"an id other than the station's ({STATION_TAG_ID})", tag_id
+            )
+        if any(lm.id == tag_id for lm in out):
+            raise _fail(source, f"{f}.id", "an id no other landmark has", tag_id)
+        x, y, z = (_number(source, f"{f}.{key}", m[key]) for key in ("x", "y", "z"))
+        yaw = _number(source, f"{f}.yaw", m.get("yaw", 0.0))
+        if math.hypot(x, y) > MAX_LANDMARK_M:
+            raise _fail(source, f, f"x, y within {MAX_LANDMARK_M:.0f} m of the origin", (x, y))
+        if not z_lo <= z <= z_hi:
+            raise _fail(source, f"{f}.z", f"a tag centre height in [{z_lo:.2f}, {z_hi}] m", z)
+        for what, p in (("the robot's start", robot), ("the station", station)):
+            if p is not None and math.hypot(x - p.x, y - p.y) < LANDMARK_CLEARANCE_M:
+                raise _fail(
+                    source, f, f"a post at least {LANDMARK_CLEARANCE_M} m from {what}", (x, y)
+                )
+        out.append(Landmark(tag_id, x, y, z, yaw))
+    return tuple(out)
+
+
 def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -> Scenario:
     """Validate plain data (as loaded by `yaml.safe_load`) and build a `Scenario`."""
     top = _mapping(source, "<top>", data, _TOP_KEYS, _REQUIRED)
@@ -172,6 +235,7 @@ def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -
     station = None if top["station"] is None else _pose(source, "station", top["station"])
     litter = _typed_list(source, "litter", top["litter"], LITTER_TYPES)
     obstacles = _typed_list(source, "obstacles", top["obstacles"], OBSTACLE_TYPES)
+    landmarks = _landmarks(source, top.get("landmarks", []), robot, station)
     scene = SceneConfig(
         seed=seed,
         terrain=top["terrain"],
@@ -179,6 +243,7 @@ def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -
         station=station,
         obstacles=tuple(Obstacle(t, p.x, p.y, p.yaw) for t, p in obstacles),
         litter=tuple(LitterPlacement(t, p.x, p.y, p.yaw) for t, p in litter),
+        landmarks=landmarks,
     )
     site = check_site(scene)
     if site.errors:

@@ -49,6 +49,12 @@ def plate_half(tag_size_m: float) -> float:
     return 0.5 * tag_size_m * (TAG_CELLS + 2 * QUIET_CELLS) / TAG_CELLS
 
 
+def landmark_z_range() -> tuple[float, float]:
+    """Allowed height [m] of a landmark tag's centre above the ground: its plate clear of the
+    ground, at most 2 m up."""
+    return plate_half(LANDMARK_TAG_SIZE_M), 2.0
+
+
 def tag_rotation(yaw: float) -> np.ndarray:
     """R_world_tag (3, 3) of an upright tag whose normal points along `yaw` in the ground
     plane: z = (cos yaw, sin yaw, 0), y = world up, x = y cross z."""

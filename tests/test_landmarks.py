@@ -11,7 +11,7 @@ import yaml
 
 from binwalker.mission import scenario as scn
 from binwalker.mission.prior_map import map_from_scene
-from binwalker.world.fiducials import STATION_TAG_ID, Landmark
+from binwalker.world.fiducials import STATION_TAG_ID, STATION_TAG_IDS, Landmark
 from binwalker.world.scene import Pose2D, SceneConfig, build_scene
 from scenario_data import good_scenario
 
@@ -78,13 +78,17 @@ def test_prior_map_tag_poses_are_where_the_scene_draws_them() -> None:
     data = mujoco.MjData(scene.model)
     mujoco.mj_forward(scene.model, data)
     world = map_from_scene((), station, Pose2D(), landmarks=lms)
-    assert sorted(world.tags) == [STATION_TAG_ID, 5, 9]
+    assert sorted(world.tags) == [*STATION_TAG_IDS, 5, 9]
     for tag_id, T in world.tags.items():
         assert np.allclose(_geom_pose(scene.model, data, f"tag36h11_{tag_id}"), T, atol=1e-6)
     # the station's tag faces away from the box, on its local -x end
     T0 = world.tags[STATION_TAG_ID]
     assert np.allclose(T0[:3, 2], [-np.cos(0.7), -np.sin(0.7), 0.0], atol=1e-9)
     assert T0[2, 3] == pytest.approx(0.10)
+    for tag_id in STATION_TAG_IDS:  # one per wall, each facing out from the box's centre
+        T = world.tags[tag_id]
+        out = T[:2, 3] - (4.0, -2.0)
+        assert np.dot(T[:2, 2], out / np.linalg.norm(out)) == pytest.approx(1.0)
     # posts are on the map for the planner, the station stays the station
     assert len(world.footprints) == 3 and sum(world.is_station(p) for p in world.footprints) == 1
     assert min(float(p.signed_distance(1.0, 3.0)) for p in world.footprints) < 0

@@ -118,6 +118,7 @@ def test_a_mission_run_on_the_estimator_reports_how_far_its_belief_was() -> None
         "yaw_error_deg_final",
         "distance_walked_m",
         "tag_fixes",
+        "tag_rejected",
     }
     # standing still: the odometry stays where the operator put the robot
     assert 0.0 <= est["position_error_m_final"] <= est["position_error_m_max"] < 0.02

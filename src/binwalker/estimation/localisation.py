@@ -129,6 +129,11 @@ class Localiser:
         self._p_last_fix: np.ndarray | None = None  # odometry position at the last accepted fix
         self._pending: list[tuple[float, np.ndarray]] = []  # (t, C_meas) of gated fixes
 
+    @property
+    def last_fix_odometry(self) -> np.ndarray | None:
+        """The odometry position (3,) [m] at the last accepted fix (None: none yet)."""
+        return None if self._p_last_fix is None else self._p_last_fix.copy()
+
     def step(self, data: Any) -> Any:
         """Step the odometry (after each physics step) and slew the correction."""
         out = self.odometry.step(data)

@@ -510,6 +510,7 @@ def _evaluate_job(job: tuple[EvalConfig, Path]) -> dict[str, Any]:
 # the settings `evaluate_seeds` reports once, from the first seed's report (all seeds share them)
 SEED_SETTINGS = (
     "terrain",
+    "state",
     "push_m_s",
     "push_jitter_s",
     "episode_s",

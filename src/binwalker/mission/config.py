@@ -152,6 +152,13 @@ class StationConfig:
     # robot first steps straight away from it (turning in place beside it sweeps the rear
     # legs into the wall)
     leave_m: float = 0.4
+    # unloading on the estimator needs a tag fix within this much walking [m]
+    # (`mission.station_tags`); short of it, within `locate_within_m` of the unloading pose
+    # the robot looks at a station tag from `tag_view_m` in front of it, `tag_look_s` per view
+    fix_walk_m: float = 3.0
+    locate_within_m: float = 3.0
+    tag_view_m: float = 1.3
+    tag_look_s: float = 4.0
     turn_cost_m: float = 1.0  # choosing the unloading side: a radian of turning costs this much
     no_straight_cost_m: float = 3.0  # and a side with no straight approach this much more
     patience_s: float = 8.0  # fine positioning without progress: accept within 0.2 m

@@ -43,6 +43,7 @@ from binwalker.mission.state_machine import (
     next_state,
 )
 from binwalker.mission.station import Station
+from binwalker.mission.station_tags import StationLocator, tag_views
 from binwalker.mission.targets import Targets
 from binwalker.mission.teleop import Operator
 from binwalker.mission.tracks import Track
@@ -115,6 +116,7 @@ class MissionController:
         self.search = Search(world, self.navigator, cfg.search, cfg.tracking, velocity)
         self.targets = Targets(cfg.tracking, self.search.coverage, self.station)
         self.approach = Approach(self.targets, self.navigator, cfg.grasp, cfg.approach, velocity)
+        self.locator = StationLocator(cfg.station.tag_look_s)
         self._parts = MissionParts(
             cfg,
             self.body,
@@ -127,6 +129,7 @@ class MissionController:
             self.time_limit_s,
             self.can_walk,
             self.can_stand_up,
+            self.locator,
         )
 
     # --- Brain protocol ------------------------------------------------------------------------
@@ -279,6 +282,7 @@ class MissionController:
             "plan_approach": self._plan_approach,
             "plan_reposition": self._plan_reposition,
             "plan_station_walk": self._plan_station_walk,
+            "plan_tag_view": self._plan_tag_view,
             "search_around_fall": lambda pr, tr: self.search.look_again_around(
                 float(pr.p_world[0]), float(pr.p_world[1])
             ),
@@ -346,6 +350,41 @@ class MissionController:
             return
         self.navigator.set_goal((pose.x, pose.y, pose.yaw))
 
+    def _plan_tag_view(self, pr: Proprio, tr: Transition) -> None:
+        """Walk to the first view of a station tag (`station_tags.tag_views`)."""
+        views = tag_views(
+            self.world.tags, self.grids.walk, self.cfg.station.tag_view_m, self.station.chosen
+        )
+        view = self.locator.start(views)
+        walked = "no tag fix yet" if pr.fix_walk_m is None else f"{pr.fix_walk_m:.1f} m"
+        if view is None:
+            self.navigator.block("no free view of the station's tags on the map")
+            return
+        self.notes.append(
+            f"t={pr.t:.1f} s: near the station without a fresh tag fix ({walked}): looking at "
+            f"tag {view.tag_id} from ({view.pose.x:.2f}, {view.pose.y:.2f})"
+        )
+        if not self.can_walk:
+            return
+        self.navigator.set_goal((view.pose.x, view.pose.y, view.pose.yaw))
+
+    def _locate_walk(self, pose: Pose2D, pr: Proprio) -> Twist:
+        """Walk to the current tag view; standing there, wait for a fix, then the next view."""
+        nav = self.navigator
+        if self.locator.current is None:
+            return Twist()
+        twist = nav.follow(pose, self.grids.walk, final_tol=0.1, yaw_tol=0.08)
+        if not nav.arrived:
+            return twist
+        before = self.locator.current
+        view = self.locator.at_view(pr.t)
+        if view is not None and view is not before:
+            self.notes.append(
+                f"t={pr.t:.1f} s: tag {before.tag_id} not seen: trying tag {view.tag_id}"
+            )
+            nav.set_goal((view.pose.x, view.pose.y, view.pose.yaw))
+        return Twist()
+
     def _primitive(self, name: str) -> Action:
         return lambda pr, tr: self.arm.start_primitive(name, self.arm.gripper, pr.t)
 
@@ -383,4 +422,6 @@ class MissionController:
             return Twist()
         if self.state in (S.APPROACH, S.REPOSITION):
             return self.approach.walk(pr, pose)
+        if self.state == S.LOCATE_STATION:
+            return self._locate_walk(pose, pr)
         return self.navigator.walk_to_unloading_pose(pose)

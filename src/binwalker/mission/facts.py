@@ -7,6 +7,7 @@ to the station) is the controller's update step, run before each build.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from binwalker.mission.arm import Arm
@@ -17,6 +18,7 @@ from binwalker.mission.navigation import Navigator
 from binwalker.mission.search import Search
 from binwalker.mission.state_machine import ARM_STATES, Facts, State
 from binwalker.mission.station import Station, unload_due
+from binwalker.mission.station_tags import StationLocator
 from binwalker.mission.targets import Targets
 from binwalker.mission.teleop import Operator
 
@@ -38,6 +40,7 @@ class MissionParts:
     time_limit_s: float  # [s] of simulated time
     can_walk: bool
     can_stand_up: bool
+    locator: StationLocator
 
 
 def search_exhausted(parts: MissionParts, pr: Proprio, state: State, t_state: float) -> bool:
@@ -81,6 +84,12 @@ def build_facts(parts: MissionParts, pr: Proprio, state: State, t_state: float) 
     at_station = st == S.WALK_TO_STATION and parts.station.arrived(
         pr, body.settled(pr.t), parts.navigator.t_progress
     )
+    localised = pr.fix_walk_m is not None and pr.fix_walk_m <= cfg.station.fix_walk_m
+    chosen = parts.station.chosen
+    near_station = chosen is not None and (
+        math.hypot(chosen.x - pr.p_world[0], chosen.y - pr.p_world[1])
+        <= cfg.station.locate_within_m
+    )
     return Facts(
         has_target=targets.pick(pr) is not None if st == S.SEARCH else target is not None,
         target_visible=targets.visible(pr.t),
@@ -92,6 +101,9 @@ def build_facts(parts: MissionParts, pr: Proprio, state: State, t_state: float) 
         holding=arm.holding,
         attempts_left=cfg.grasp.max_attempts - target.attempts if target is not None else 0,
         at_station=at_station,
+        station_localised=localised,
+        needs_station_fix=st == S.WALK_TO_STATION and near_station and not localised,
+        tag_search_failed=st == S.LOCATE_STATION and parts.locator.exhausted,
         unload_wanted=unload_wanted,
         carrying=bool(targets.carrying),
         search_exhausted=exhausted,

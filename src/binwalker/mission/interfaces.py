@@ -137,7 +137,9 @@ class Proprio:
 
     p_world (3,) base position [m]; yaw, roll, pitch [rad]; tilt: angle of the base z axis from
     vertical [rad]; q_arm (6,), q_gripper [rad]; ground_z: ground height under the base [m]
-    from the prior map (0 on flat ground).
+    from the prior map (0 on flat ground); fix_walk_m: the distance walked [m] since the pose
+    was last fixed against the map (a tag), the correction caught up; 0 when the pose is
+    known exactly (the simulator's truth), None when it rests on odometry alone.
     """
 
     t: float
@@ -149,6 +151,7 @@ class Proprio:
     q_gripper: float
     R_world_base: np.ndarray
     ground_z: float = 0.0
+    fix_walk_m: float | None = 0.0
 
     def base_to_world(self, p_base: np.ndarray) -> np.ndarray:
         return self.p_world + self.R_world_base @ np.asarray(p_base, float)

@@ -14,12 +14,14 @@ simulated time, for the report's `estimation` block only: nothing the robot does
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import Any
 
 import mujoco
 import numpy as np
 
 from binwalker.estimation.onboard import Onboard, check_state_source
+from binwalker.estimation.tag_localiser import TagLocaliser
 from binwalker.runtime.loop import Observer, RuntimeLoop, StateSource
 from binwalker.world.scene import Scene
 
@@ -27,11 +29,19 @@ WATCH_PERIOD_S = 0.1
 
 
 def make_state(
-    scene: Scene, data: mujoco.MjData, legs: Any, state: str, seed: int
+    scene: Scene,
+    data: mujoco.MjData,
+    legs: Any,
+    state: str,
+    seed: int,
+    tags: Mapping[int, np.ndarray] | None = None,
+    camera: Any = None,
 ) -> StateSource | None:
     """The run's state source for `state` ("estimator": an `Onboard` started at the robot's
     current pose in `data`, its noise stream from `seed`, observed by the locomotion policy
-    when `legs` runs one; "truth": None, everything reads the simulator)."""
+    when `legs` runs one; with the map's `tags` (T_map_tag by id) and the mission's `camera`
+    (`perception_adapter.D435Camera`) a `TagLocaliser` round it, whose pose the camera's
+    frames then carry; "truth": None, everything reads the simulator)."""
     check_state_source(state)
     if state == "truth":
         return None
@@ -40,7 +50,38 @@ def make_state(
     policy = getattr(legs, "inner", legs)  # RecoveringLegs wraps the policy
     if hasattr(policy, "state"):
         policy.state = onboard
-    return onboard
+    if not tags or camera is None or not hasattr(camera, "pose_source"):
+        return onboard
+    cfg = camera.sensor.cfg
+    localiser = TagLocaliser(
+        onboard,
+        tags,
+        tag_sizes(tags),
+        camera_mount(scene.model, data),
+        camera.sensor.K,
+        (cfg.width, cfg.height),
+    )
+    camera.pose_source = localiser.pose
+    return localiser
+
+
+def tag_sizes(tags: Mapping[int, np.ndarray]) -> dict[int, float]:
+    """The black-square edge [m] of each tag id on the map (`world.fiducials`)."""
+    from binwalker.world import fiducials as fid
+
+    return {
+        i: fid.STATION_TAG_SIZE_M if i in fid.STATION_TAG_IDS else fid.LANDMARK_TAG_SIZE_M
+        for i in tags
+    }
+
+
+def camera_mount(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:
+    """T_base_cam (4, 4): the onboard camera's optical frame in the base (the calibrated
+    mount: a rigid transform, read once from the robot's model)."""
+    from binwalker.perception.d435 import base_pose_world, camera_pose_world, invert_transform
+
+    mujoco.mj_forward(model, data)
+    return invert_transform(base_pose_world(model, data)) @ camera_pose_world(model, data)
 
 
 def _yaw(R: np.ndarray) -> float:
@@ -75,8 +116,8 @@ class EstimationWatch:
 
     def report(self, data: mujoco.MjData) -> dict[str, Any]:
         """The report's `estimation` block: final and largest horizontal position error [m],
-        final yaw error [deg], distance walked [m] and the tag fixes taken (0 without a
-        localiser)."""
+        final yaw error [deg], distance walked [m], the tag fixes taken and rejected (0
+        without a localiser)."""
         self._observe(float(data.time), data, None)  # type: ignore[arg-type]
         return {
             "position_error_m_final": round(self.errors[-1], 4),
@@ -84,4 +125,5 @@ class EstimationWatch:
             "yaw_error_deg_final": round(self.yaw_errors[-1], 3),
             "distance_walked_m": round(self.distance, 2),
             "tag_fixes": int(getattr(self.state, "tag_fixes", 0)),
+            "tag_rejected": int(getattr(self.state, "tag_rejected", 0)),
         }

@@ -9,7 +9,11 @@ shipped, else gt). The run report names the segmenter used.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import replace
+
 import mujoco
+import numpy as np
 
 from binwalker.mission.interfaces import ItemEstimate
 from binwalker.mission.manipulation_adapter import CLASS_TO_KIND
@@ -35,10 +39,21 @@ class D435Camera:
             if renderer is not None:
                 renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self.data: mujoco.MjData | None = None
+        # the robot's belief of its base pose (position (3,), rotation (3, 3)) for the frames'
+        # poses; None: the simulator's (`run` sets it on the estimator)
+        self.pose_source: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
 
     def capture(self, data: mujoco.MjData, t: float) -> RgbdFrame:
+        """A frame whose base pose is the robot's belief when `pose_source` is set (the
+        camera's mount, `T_base_cam`, is the calibrated one either way)."""
         self.data = data
-        return self.sensor.capture(data, t)
+        frame = self.sensor.capture(data, t)
+        if self.pose_source is None:
+            return frame
+        p, R = self.pose_source()
+        T_wb = np.eye(4)
+        T_wb[:3, :3], T_wb[:3, 3] = R, p
+        return replace(frame, T_world_base=T_wb, T_world_cam=T_wb @ frame.T_base_cam)
 
     def segmentation(self):
         assert self.data is not None, "capture() first"

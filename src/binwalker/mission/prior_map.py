@@ -16,11 +16,10 @@ from binwalker.mission.planning import Footprint, footprints
 from binwalker.world.fiducials import (
     LANDMARK_POST_HALF,
     LANDMARK_TAG_SIZE_M,
-    STATION_TAG_ID,
     Landmark,
     landmark_pose,
     plate_half,
-    station_tag_pose,
+    station_tag_poses,
 )
 from binwalker.world.scene import Obstacle, Pose2D
 from binwalker.world.terrain import Heightfield
@@ -70,7 +69,7 @@ def map_from_scene(
 def tag_poses(
     station: Pose2D | None, landmarks: Iterable[Landmark], elevation: Heightfield | None = None
 ) -> dict[int, np.ndarray]:
-    """T_map_tag (4, 4) of the station's tag and of each landmark's, by tag id."""
+    """T_map_tag (4, 4) of the station's tags and of each landmark's, by tag id."""
 
     def ground(x: float, y: float) -> float:
         return 0.0 if elevation is None else float(elevation.height_at(x, y))
@@ -78,7 +77,7 @@ def tag_poses(
     out = {}
     if station is not None:
         z0 = ground(station.x, station.y)
-        out[STATION_TAG_ID] = station_tag_pose(station.x, station.y, station.yaw, z0)
+        out.update(station_tag_poses(station.x, station.y, station.yaw, z0))
     for lm in landmarks:
         out[lm.id] = landmark_pose(lm, ground(lm.x, lm.y))
     return out

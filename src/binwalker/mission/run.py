@@ -78,8 +78,10 @@ def run_scenario(scenario: Scenario, opts: RunOptions | None = None) -> dict[str
     scene.reset(data)
     subs = _subsystems(scene, scenario, opts)
     subs.legs.reset(data)
-    state = make_state(scene, data, subs.legs, opts.state, scenario.seed)
     mission = _mission(scenario, scene, subs, opts)
+    state = make_state(
+        scene, data, subs.legs, opts.state, scenario.seed, mission.world.tags, subs.camera
+    )
     scorer = Scorer(scene, data)
     observers, recorder = _observers(scene, mission, scorer, opts, subs.perceiver)
     watch = None if state is None else EstimationWatch(state, scene.index.base_qpos)

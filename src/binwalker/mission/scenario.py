@@ -32,7 +32,7 @@ from binwalker import strict_yaml
 from binwalker.errors import UserError
 from binwalker.mission.site_checks import check_site
 from binwalker.perception.tags import N_TAG_IDS
-from binwalker.world.fiducials import STATION_TAG_ID, Landmark, landmark_z_range
+from binwalker.world.fiducials import STATION_TAG_IDS, Landmark, landmark_z_range
 from binwalker.world.litter import LITTER_TYPES
 from binwalker.world.scene import (
     OBSTACLE_TYPES,
@@ -191,10 +191,9 @@ def _landmarks(
         tag_id = m["id"]
         if isinstance(tag_id, bool) or not isinstance(tag_id, int) or not 0 <= tag_id < N_TAG_IDS:
             raise _fail(source, f"{f}.id", f"an integer tag id in 0..{N_TAG_IDS - 1}", tag_id)
-        if tag_id == STATION_TAG_ID:
-            raise _fail(
-                source, f"{f}.id", f"an id other than the station's ({STATION_TAG_ID})", tag_id
-            )
+        if tag_id in STATION_TAG_IDS:
+            ids = ", ".join(map(str, STATION_TAG_IDS))
+            raise _fail(source, f"{f}.id", f"an id other than the station's ({ids})", tag_id)
         if any(lm.id == tag_id for lm in out):
             raise _fail(source, f"{f}.id", "an id no other landmark has", tag_id)
         x, y, z = (_number(source, f"{f}.{key}", m[key]) for key in ("x", "y", "z"))

@@ -36,6 +36,7 @@ class State(StrEnum):
     OPEN_GRIPPER = "open-gripper"
     REST_POSE = "rest-pose"
     WALK_TO_STATION = "walk-to-station"
+    LOCATE_STATION = "locate-station"  # look at a station tag: unload only with a fresh fix
     BOX_REACHING = "box-reaching"
     CLOSE_GRIPPER = "close-gripper"
     BOX_OPENING = "box-opening"
@@ -49,7 +50,13 @@ class State(StrEnum):
 TERMINAL: frozenset[State] = frozenset({State.DONE, State.ABORTED})
 # the states in which the base walks (the others stand), perception runs, the arm moves
 WALK_STATES: frozenset[State] = frozenset(
-    {State.SEARCH, State.APPROACH, State.REPOSITION, State.WALK_TO_STATION}
+    {
+        State.SEARCH,
+        State.APPROACH,
+        State.REPOSITION,
+        State.WALK_TO_STATION,
+        State.LOCATE_STATION,
+    }
 )
 PERCEPTION_STATES: frozenset[State] = frozenset(
     {State.SEARCH, State.APPROACH, State.REPOSITION, State.IK, State.RETREAT}
@@ -86,6 +93,11 @@ class Facts:
     holding: the gripper closed on something (gripper joint stopped short of closed).
     attempts_left: grasp attempts left for the current target.
     at_station: the base reached the unloading pose next to the station.
+    station_localised: the pose rests on a tag fix taken within `StationConfig.fix_walk_m` of
+    walking (always, on the simulator's truth).
+    needs_station_fix: walking to the station, within `StationConfig.locate_within_m` of the
+    unloading pose, not `station_localised`.
+    tag_search_failed: locating the station, every view of its tags tried without a fix.
     unload_wanted: all known items are handled and the search is over, or the operator asked.
     carrying: at least one item was loaded into the cabinet since the last unloading.
     search_exhausted: the search pattern is finished with no further target.
@@ -112,6 +124,9 @@ class Facts:
     holding: bool = False
     attempts_left: int = 0
     at_station: bool = False
+    station_localised: bool = True
+    needs_station_fix: bool = False
+    tag_search_failed: bool = False
     unload_wanted: bool = False
     carrying: bool = False
     search_exhausted: bool = False
@@ -153,6 +168,9 @@ GUARDS: dict[str, Guard] = {
     "missed_give_up": lambda f: f.motion_done and not f.holding and f.attempts_left <= 0,
     "dropped": lambda f: not f.holding,
     "at_station": lambda f: f.at_station,
+    "needs_station_fix": lambda f: f.needs_station_fix,
+    "station_localised": lambda f: f.station_localised,
+    "tag_search_failed": lambda f: f.tag_search_failed,
     "always": lambda f: True,
 }
 
@@ -253,7 +271,27 @@ TRANSITIONS: tuple[Transition, ...] = (
     Transition(
         S.WALK_TO_STATION, "walk_blocked", S.ABORTED, "no path to the station", ("abort_blocked",)
     ),
+    Transition(
+        S.WALK_TO_STATION, "needs_station_fix", S.LOCATE_STATION, "no fresh tag fix: look at one"
+    ),
     Transition(S.WALK_TO_STATION, "at_station", S.BOX_REACHING, "beside the station"),
+    Transition(
+        S.LOCATE_STATION,
+        "walk_blocked",
+        S.ABORTED,
+        "no path to a view of the station's tags",
+        ("abort_blocked",),
+    ),
+    Transition(
+        S.LOCATE_STATION, "station_localised", S.WALK_TO_STATION, "tag fix: walk on to unload"
+    ),
+    Transition(
+        S.LOCATE_STATION,
+        "tag_search_failed",
+        S.ABORTED,
+        "station tags not seen: not unloading blind",
+        ABORT,
+    ),
     Transition(S.BOX_REACHING, "motion_done", S.CLOSE_GRIPPER, "jaws around the handle"),
     Transition(S.CLOSE_GRIPPER, "motion_done", S.BOX_OPENING, "handle gripped"),
     Transition(S.BOX_OPENING, "motion_done", S.RELEASE, "handle lifted: door open"),
@@ -275,6 +313,7 @@ STATE_ACTIONS: dict[State, StateActions] = {
     S.OPEN_GRIPPER: StateActions(exit=("load_target",)),
     S.REST_POSE: StateActions(entry=("rest_arm_after_loading",)),
     S.WALK_TO_STATION: StateActions(entry=("plan_station_walk",)),
+    S.LOCATE_STATION: StateActions(entry=("plan_tag_view",)),
     S.BOX_REACHING: StateActions(entry=("start_box_reaching",)),
     S.CLOSE_GRIPPER: StateActions(entry=("start_close_gripper",)),
     S.BOX_OPENING: StateActions(entry=("start_box_opening",)),

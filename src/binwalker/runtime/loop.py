@@ -95,6 +95,7 @@ class LoopStats:
             "mission": 0.0,
             "camera": 0.0,
             "perception": 0.0,
+            "tags": 0.0,
             "observers": 0.0,
         }
     )
@@ -117,11 +118,13 @@ def proprio_at(
     data: mujoco.MjData,
     idx: RobotIndex,
     ground_z: Callable[[float, float], float] | None = None,
+    fix_walk_m: float | None = 0.0,
 ) -> Proprio:
     """The mission's state with the base at position `p` (3,) [m] and rotation `R` (3, 3)
     (world from base): the robot's estimate, or the truth; arm and gripper angles from the
     joints' encoders (read from `data`: the arm's encoders are exact to the servos' needs);
-    the ground height under the base from `ground_z` (0 when None)."""
+    the ground height under the base from `ground_z` (0 when None); `fix_walk_m` as
+    `Proprio.fix_walk_m`."""
     yaw = math.atan2(R[1, 0], R[0, 0])
     pitch = math.asin(float(np.clip(-R[2, 0], -1.0, 1.0)))
     tilt = math.acos(float(np.clip(R[2, 2], -1.0, 1.0)))
@@ -138,13 +141,16 @@ def proprio_at(
         q_gripper=q_grip,
         R_world_base=np.asarray(R, float).copy(),
         ground_z=gz,
+        fix_walk_m=fix_walk_m,
     )
 
 
 class StateSource(Protocol):
     """The robot's own state knowledge, updated after every physics step
-    (`estimation.onboard.Onboard`, optionally behind a `estimation.localisation.Localiser`):
-    `pose()` -> (position (3,) [m], rotation (3, 3) world from base) in the map frame."""
+    (`estimation.onboard.Onboard`, or `estimation.tag_localiser.TagLocaliser`): `pose()` ->
+    (position (3,) [m], rotation (3, 3) world from base) in the map frame. A source that
+    looks at the camera (`TagLocaliser`) also has `wants_frame(t) -> bool`,
+    `observe_frame(frame)` and `fix_walk_m() -> float | None` (`Proprio.fix_walk_m`)."""
 
     def step(self, data: mujoco.MjData) -> object: ...
 
@@ -210,7 +216,9 @@ class RuntimeLoop:
         if self.state is None:
             return proprio_from_data(self.data, self.idx, self.ground_z)
         p, R = self.state.pose()
-        return proprio_at(self.t, p, R, self.data, self.idx, self.ground_z)
+        fix = getattr(self.state, "fix_walk_m", None)
+        walk = None if fix is None else fix()
+        return proprio_at(self.t, p, R, self.data, self.idx, self.ground_z, walk)
 
     def _clock(self, key: str, t0: float) -> float:
         now = time.perf_counter()
@@ -221,20 +229,24 @@ class RuntimeLoop:
         """One 50 Hz period: (camera -> perception -> mission) -> legs + arm -> physics steps."""
         data, idx = self.data, self.idx
         t0 = time.perf_counter()
-        if (
-            self._step % self.camera_decimation == 0
-            and self.camera is not None
-            and self.perceiver is not None
-            and self.brain.wants_perception
-        ):
+        due = self._step % self.camera_decimation == 0 and self.camera is not None
+        perceive = due and self.perceiver is not None and self.brain.wants_perception
+        wants_frame = getattr(self.state, "wants_frame", None)
+        look = due and wants_frame is not None and wants_frame(self.t)
+        if perceive or look:
             proprio = self.proprio()
             frame = self.camera.capture(data, self.t)
             t0 = self._clock("camera", t0)
-            detections = self.perceiver.process(frame)
-            t0 = self._clock("perception", t0)
-            self.brain.on_detections(proprio, frame, detections)
-            self.last_frame, self.last_detections = frame, detections
             self.stats.camera_frames += 1
+            if look:  # fiducial tags in view: fix the pose before perception uses it
+                self.state.observe_frame(frame)  # type: ignore[union-attr]
+                t0 = self._clock("tags", t0)
+                proprio = self.proprio()
+            if perceive:
+                detections = self.perceiver.process(frame)
+                t0 = self._clock("perception", t0)
+                self.brain.on_detections(proprio, frame, detections)
+                self.last_frame, self.last_detections = frame, detections
         act = self.brain.tick(self.proprio())
         self.last_actuation = act
         t0 = self._clock("mission", t0)

@@ -6,10 +6,12 @@ is the tag frame of `perception.tags`: origin at the black square's centre, x ri
 as one reads it, z out of the printed face. Poses are in the world frame (the robot's map
 frame): x, y, z [m], yaw [rad].
 
-The station's tag is on the outside of its end wall at local -x, facing -x: the side a robot
-sees as it walks the station's +y side towards its unloading pose (`mission.behaviours`
-`unloading_poses`, first side). The wall is 0.20 m high, so the tag with its quiet zone fills
-it: 0.16 m black square, 0.20 m plate, centre 0.10 m above the ground.
+The station carries a tag on the outside of each of its four walls (`STATION_TAG_FACES`): a
+robot walking to any of its unloading poses (`mission.behaviours.unloading_poses`, one per
+side, the box on the robot's right) faces the wall whose normal points against its heading,
+e.g. the end wall at local -x (tag 0) on the walk along the +y side heading +x. The walls are
+0.20 m high, so a tag with its quiet zone fills one: 0.16 m black square, 0.20 m plate,
+centre 0.10 m above the ground.
 """
 
 from __future__ import annotations
@@ -22,7 +24,10 @@ import numpy as np
 
 from binwalker.perception.tags import TAG_CELLS, tag_image
 
-STATION_TAG_ID = 0
+STATION_TAG_ID = 0  # the tag on the end wall at local -x
+# tag id -> the wall's outward normal in the station frame [rad]: -x, +x, -y, +y
+STATION_TAG_FACES = {0: math.pi, 1: 0.0, 2: -math.pi / 2, 3: math.pi / 2}
+STATION_TAG_IDS = tuple(STATION_TAG_FACES)
 STATION_TAG_SIZE_M = 0.16  # black square edge [m]
 LANDMARK_TAG_SIZE_M = 0.16
 QUIET_CELLS = 1  # white cells round the black square
@@ -69,14 +74,27 @@ def _pose(R: np.ndarray, p: np.ndarray) -> np.ndarray:
     return T
 
 
-def station_tag_pose(station_x: float, station_y: float, station_yaw: float, z0: float):
-    """T_world_tag (4, 4) of the station's tag; z0 the ground height at the station [m]."""
+def station_tag_pose(
+    station_x: float, station_y: float, station_yaw: float, z0: float, tag_id: int = STATION_TAG_ID
+):
+    """T_world_tag (4, 4) of the station's tag `tag_id` (one of `STATION_TAG_IDS`); z0 the
+    ground height at the station [m]."""
     from binwalker.world.scene import STATION_SIZE
 
-    c, s = math.cos(station_yaw), math.sin(station_yaw)
-    d = STATION_SIZE[0] / 2 + TAG_STANDOFF  # centre to the end wall's outer face
-    p = np.array([station_x - d * c, station_y - d * s, z0 + STATION_SIZE[2] / 2])
-    return _pose(tag_rotation(station_yaw + math.pi), p)
+    normal = STATION_TAG_FACES[tag_id]
+    half = STATION_SIZE[0] / 2 if abs(math.cos(normal)) > 0.5 else STATION_SIZE[1] / 2
+    d = half + TAG_STANDOFF  # centre to the wall's outer face
+    yaw = station_yaw + normal
+    c, s = math.cos(yaw), math.sin(yaw)
+    p = np.array([station_x + d * c, station_y + d * s, z0 + STATION_SIZE[2] / 2])
+    return _pose(tag_rotation(yaw), p)
+
+
+def station_tag_poses(
+    station_x: float, station_y: float, station_yaw: float, z0: float
+) -> dict[int, np.ndarray]:
+    """T_world_tag (4, 4) of each of the station's tags, by id."""
+    return {i: station_tag_pose(station_x, station_y, station_yaw, z0, i) for i in STATION_TAG_IDS}
 
 
 def landmark_pose(lm: Landmark, z0: float = 0.0) -> np.ndarray:

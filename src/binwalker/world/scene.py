@@ -14,12 +14,11 @@ import numpy as np
 from binwalker.robot.assembly import RobotConfig, build_robot_spec
 from binwalker.robot.index import RobotIndex
 from binwalker.world.fiducials import (
-    STATION_TAG_ID,
     STATION_TAG_SIZE_M,
     Landmark,
     add_landmark,
     add_tag_geom,
-    station_tag_pose,
+    station_tag_poses,
 )
 from binwalker.world.litter import LITTER_TYPES, add_litter
 from binwalker.world.terrain import (
@@ -187,8 +186,8 @@ def _add_obstacle(spec: mujoco.MjSpec, ob: Obstacle, k: int, z0: float) -> None:
 
 
 def add_station(spec: mujoco.MjSpec, pose: Pose2D, z0: float) -> None:
-    """External litter box: an open-top box of STATION_SIZE at `pose`, its tag on the end
-    wall at local -x (`world.fiducials`)."""
+    """External litter box: an open-top box of STATION_SIZE at `pose`, a tag on each of its
+    walls (`world.fiducials.STATION_TAG_FACES`)."""
     lx, ly, hz = STATION_SIZE
     quat = [np.cos(pose.yaw / 2), 0, 0, np.sin(pose.yaw / 2)]
     body = spec.worldbody.add_body(name=STATION_BODY, pos=[pose.x, pose.y, z0], quat=quat)
@@ -210,8 +209,8 @@ def add_station(spec: mujoco.MjSpec, pose: Pose2D, z0: float) -> None:
         pos=[0, 0, hz / 2],
         rgba=[0, 0, 0, 0],
     )
-    T_tag = station_tag_pose(pose.x, pose.y, pose.yaw, z0)
-    add_tag_geom(spec, STATION_TAG_ID, STATION_TAG_SIZE_M, T_tag)
+    for tag_id, T_tag in station_tag_poses(pose.x, pose.y, pose.yaw, z0).items():
+        add_tag_geom(spec, tag_id, STATION_TAG_SIZE_M, T_tag)
 
 
 def build_scene(cfg: SceneConfig) -> Scene:

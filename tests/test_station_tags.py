@@ -37,7 +37,7 @@ def test_a_view_faces_each_tag_from_its_distance_the_approach_end_first() -> Non
     tags = _tags()
     # unloading on the +y side heading +x: the robot walks towards the -x wall (tag 0)
     views = tag_views(tags, FreeGrid(), 1.3, Pose2D(6.0, -1.7, 0.0))
-    assert [v.tag_id for v in views][0] == 0 and len(views) == len(STATION_TAG_IDS)
+    assert views[0].tag_id == 0 and len(views) == len(STATION_TAG_IDS)
     for v in views:
         T = tags[v.tag_id]
         to_tag = T[:2, 3] - (v.pose.x, v.pose.y)

@@ -131,3 +131,13 @@ def test_a_hidden_tag_gives_no_fix(picnic) -> None:
     finally:
         model.geom_rgba[geom] = saved
     assert loc.tag_fixes == 0 and loc.fix_walk_m() is None
+
+
+def test_a_blocked_view_moves_closer_or_aside_still_facing_the_tag() -> None:
+    tags = _tags()
+    T0 = tags[0]  # on the -x wall at x = 5.65, facing -x
+    views = tag_views(tags, FreeGrid(lambda x, y: x < 4.45), 1.3)
+    v = next(v for v in views if v.tag_id == 0)
+    assert v.pose.x >= 4.45 and 0.9 <= T0[0, 3] - v.pose.x < 1.3
+    to_tag = T0[:2, 3] - (v.pose.x, v.pose.y)
+    assert math.atan2(to_tag[1], to_tag[0]) == pytest.approx(v.pose.yaw)

@@ -24,6 +24,32 @@ from binwalker.mission.planning import OccupancyGrid
 from binwalker.world.fiducials import STATION_TAG_IDS
 from binwalker.world.scene import Pose2D
 
+# (along the normal [m], across it [m]) relative to the nominal view, tried in this order
+VIEW_OFFSETS = (
+    (0.0, 0.0),
+    (-0.15, 0.0),
+    (-0.3, 0.0),
+    (0.2, 0.0),
+    (0.4, 0.0),
+    (0.0, 0.4),
+    (0.0, -0.4),
+    (-0.3, 0.4),
+    (-0.3, -0.4),
+    (0.4, 0.6),
+    (0.4, -0.6),
+)
+
+
+def _free_view(T: np.ndarray, grid: OccupancyGrid, distance: float) -> Pose2D | None:
+    n = T[:2, 2] / max(float(np.linalg.norm(T[:2, 2])), 1e-9)
+    across = np.array([-n[1], n[0]])
+    for d_along, d_across in VIEW_OFFSETS:
+        x, y = T[:2, 3] + (distance + d_along) * n + d_across * across
+        if grid.is_free(float(x), float(y)):
+            to_tag = T[:2, 3] - (x, y)
+            return Pose2D(float(x), float(y), math.atan2(to_tag[1], to_tag[0]))
+    return None
+
 
 @dataclass(frozen=True)
 class TagView:
@@ -39,18 +65,19 @@ def tag_views(
     distance: float,
     unloading: Pose2D | None = None,
 ) -> list[TagView]:
-    """A free view pose in front of each station tag on the map (T_map_tag by id):
-    `distance` [m] out along the tag's normal, facing it. Ordered by how squarely the tag
-    faces the approach to `unloading` (the robot walks onto it along its heading), else by id."""
+    """A free view pose in front of each station tag on the map (T_map_tag by id), facing
+    the tag: `distance` [m] out along its normal, else the nearest free of `VIEW_OFFSETS`
+    (closer or further, then off to a side: at most 35 deg off the tag's normal). Ordered by
+    how squarely the tag faces the approach to `unloading` (the robot walks onto it along its
+    heading), else by id."""
     views = []
     for tag_id in STATION_TAG_IDS:
         T = tags.get(tag_id)
         if T is None:
             continue
-        n = T[:2, 2] / max(float(np.linalg.norm(T[:2, 2])), 1e-9)
-        x, y = T[:2, 3] + distance * n
-        if grid.is_free(float(x), float(y)):
-            views.append(TagView(tag_id, Pose2D(float(x), float(y), math.atan2(-n[1], -n[0]))))
+        view = _free_view(T, grid, distance)
+        if view is not None:
+            views.append(TagView(tag_id, view))
     if unloading is None:
         return views
     heading = np.array([math.cos(unloading.yaw), math.sin(unloading.yaw)])

@@ -102,8 +102,13 @@ def _cases(tmp: Path) -> list[tuple[list[str], str]]:
         (["export", "--out", str(tmp / "e"), "--install"], "--install"),
         (["eval", "locomotion", "--step-height", "0.4"], "--step-height"),
         (["bench", "ik", "--step", "0.5"], "--step"),
-        (["train", "locomotion", "--run-dir", str(tmp / "r"), "--reward", "x=nan"], "finite"),
-        (["train", "locomotion", "--run-dir", str(tmp / "r"), "--env", "a=[1,"], "--env"),
+        (["train", "locomotion", "--task", "aliengo-z1-flat", "--reward", "x=nan"], "finite"),
+        (["train", "locomotion", "--task", "aliengo-z1-flat", "--env", "a=[1,"], "--env"),
+        (["train", "locomotion", "--task", "aliengo-z1-flat", "--env", "nope=1"], "env.nope"),
+        (["train", "locomotion", "--task", "nope"], "aliengo-z1-flat"),
+        (["train", "locomotion", "--recipe", "nope"], "shipped"),
+        (["train", "locomotion", "--resume", str(tmp / "nowhere")], "plan.yaml"),
+        (["lab", "train-locomotion", "--run-dir", str(tmp / "r"), "--reward", "x=nan"], "finite"),
     ]
 
 

@@ -186,17 +186,14 @@ def fake_train(monkeypatch) -> list[dict[str, object]]:
     return calls
 
 
-def test_train_locomotion_hands_the_flags_to_train(fake_train, capsys) -> None:
+def test_lab_train_locomotion_hands_the_flags_to_train(fake_train, capsys) -> None:
     defaults = _train_defaults()
     argv = ["--run-dir", "/tmp/r", "--iterations", "3", "--reward", "a=2", "--env", "b.c=[1,2]"]
-    assert main(["train", "locomotion", *argv]) == 0
-    user = fake_train.pop()
-    assert user["reward_overrides"] == {"a": 2.0} and user["env_overrides"] == {"b.c": [1, 2]}
     research = {k.lstrip("-").replace("-", "_") for k in TRAIN_RESEARCH} - {"ppo"}
-    assert not research & set(user) and "ppo_overrides" not in user  # train's defaults
-    # the lab command with no research flag: the same call as the user command
+    # with no research flag: train's defaults
     assert main(["lab", "train-locomotion", *argv]) == 0
     lab = fake_train.pop()
+    assert lab["reward_overrides"] == {"a": 2.0} and lab["env_overrides"] == {"b.c": [1, 2]}
     assert {k: v for k, v in lab.items() if k in research} == {k: defaults[k] for k in research}
     assert lab["ppo_overrides"] == {}
     lab_flags = ["--symmetry", "actor", "--ppo", "save_interval=25", "--critic-warmup", "100"]

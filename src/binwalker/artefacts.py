@@ -93,9 +93,10 @@ def _dims(shape: list[Any]) -> list[int | None]:
 
 def verify_policy_dir(policy_dir: str | Path, session_options: Any = None) -> PolicyFiles:
     """Check a locomotion policy folder (policy.onnx + config.yaml, as `binwalker export`
-    writes): the config's env section builds, and the network maps (batch, obs_dim) to
-    (batch, 12) with obs_dim the width the config's history implies."""
-    from binwalker.locomotion.config import from_dict
+    writes): the config's env section builds, its deployment section (if any) is valid, and
+    the network maps (batch, obs_dim) to (batch, 12) with obs_dim the width the config's
+    history implies."""
+    from binwalker.locomotion.config import deployment_from, from_dict
     from binwalker.locomotion.observation import actor_obs_dim
 
     d = _folder(Path(policy_dir), "policy", "expected a folder made by `binwalker export`")
@@ -108,6 +109,10 @@ def verify_policy_dir(policy_dir: str | Path, session_options: Any = None) -> Po
         env = from_dict(data["env"])
     except (KeyError, TypeError, ValueError) as exc:
         raise ArtefactError(f"policy config {cfg_path}: field `env`: {exc}") from None
+    try:
+        deployment_from(data)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ArtefactError(f"policy config {cfg_path}: field `deployment`: {exc}") from None
     obs_dim = actor_obs_dim(env.history)
     sess = _session(onnx, "policy file", session_options)
     ins, outs = sess.get_inputs(), sess.get_outputs()

@@ -44,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     """Run one command: exit status 0 done, 1 ran but did not complete (e.g. a mission that
     aborted), 2 refused (a user's mistake: one `error: ...` line on stderr), 130 interrupted."""
     args = build_parser().parse_args(argv)
+    args.argv = list(sys.argv[1:] if argv is None else argv)  # the command line, as typed
     handler: Handler = args.func
     try:
         with json_output(bool(getattr(args, "json", False))):

@@ -49,7 +49,7 @@ def register(commands: Commands) -> None:
 
 
 def _add_train_locomotion(lab: Commands) -> None:
-    p = locomotion.add_train(
+    p = locomotion.add_train_run(
         lab, "train-locomotion", "train locomotion + PPO, symmetry, curriculum flags"
     )
     g = p.add_argument_group(RESEARCH)

@@ -39,6 +39,113 @@ LAB_TRAIN_OPTIONS = (
 
 
 def add_train(commands: Commands, name: str, help_text: str) -> argparse.ArgumentParser:
+    """`binwalker train locomotion`: a registered task or recipe from scratch, or --resume."""
+    p = commands.add_parser(
+        name,
+        help=help_text,
+        description="Train a registered task or recipe (locomotion.tasks) from scratch, or "
+        "resume a run; --list shows the registry.",
+    )
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--task", default=None, help="train this task alone (see --list)")
+    what.add_argument("--recipe", default=None, help="train this recipe's stages (see --list)")
+    what.add_argument("--resume", default=None, metavar="DIR", help="continue the run in DIR")
+    what.add_argument("--list", action="store_true", help="print the tasks and recipes")
+    p.add_argument(
+        "--run-dir", default=None, help="folder of a new run (default: runs/locomotion/NAME)"
+    )
+    p.add_argument("--seed", type=SEED, default=0)
+    n = p.add_mutually_exclusive_group()
+    n.add_argument("--iterations", type=count(), default=None, help="PPO iterations of every stage")
+    n.add_argument(
+        "--iterations-scale",
+        type=positive(100),
+        default=None,
+        help="multiply every stage's iterations (at least 1 each), e.g. 0.01 for a quick try",
+    )
+    p.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="an env setting of every stage by dotted key, e.g. commands.turn_fraction=0.25"
+        " (repeatable)",
+    )
+    p.add_argument(
+        "--reward",
+        action="append",
+        default=[],
+        metavar="TERM=WEIGHT",
+        help="a reward weight of every stage (repeatable)",
+    )
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="any key of the resolved config, e.g. curriculum.action_std_max=0.4 or "
+        "deployment.walking_hip_rise=0.04 (repeatable)",
+    )
+    p.add_argument("--stop-after", default=None, metavar="STAGE", help="stop after this stage")
+    p.add_argument(
+        "--device",
+        default="cpu",
+        help="the networks' device: cpu, cuda (cuda:LOCAL_RANK under torchrun) or cuda:N",
+    )
+    add_update_threads(p)
+    add_json(p)
+    views.add_no_plots(p)
+    p.set_defaults(func=cmd_train)
+    return p
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import shlex
+
+    from binwalker.locomotion import staged, tasks
+    from binwalker.viz.watched import watch_training
+
+    if args.list:
+        if args.json:
+            print_json(tasks.registry())
+        else:
+            print(tasks.format_registry())
+        return 0
+    overrides = {f"env.{k}": v for k, v in parse_settings(args.env).items()}
+    overrides.update({f"env.rewards.{k}": v for k, v in parse_weights(args.reward).items()})
+    overrides.update(parse_settings(args.set, "--set", "env.commands.turn_fraction=0.25"))
+    command = "binwalker " + shlex.join(getattr(args, "argv", []))
+    start = staged.StartRequest(
+        task=args.task,
+        recipe=args.recipe,
+        resume=Path(args.resume) if args.resume else None,
+        run_dir=Path(args.run_dir) if args.run_dir else None,
+        seed=args.seed,
+        overrides=overrides,
+        iterations=args.iterations,
+        iterations_scale=args.iterations_scale,
+    )
+    session = staged.Session(
+        command=command,
+        update_threads=args.update_threads,
+        device=staged.resolve_device(args.device),
+        stop_after=args.stop_after,
+    )
+    run = staged.prepare(start, session)
+    report, files = watch_training(
+        run.run_dir, run.iterations_left, views.outputs(args), args.json, run.train
+    )
+    if args.json:
+        print_json(report)
+    else:
+        print(staged.summary(report, run.run_dir))
+    views.report_files(files, args.json)
+    return 1 if report["interrupted"] else 0
+
+
+def add_train_run(commands: Commands, name: str, help_text: str) -> argparse.ArgumentParser:
+    """One training run with its flags (`binwalker lab train-locomotion`): from scratch, from a
+    checkpoint or from an exported policy."""
     p = commands.add_parser(name, help=help_text)
     p.add_argument("--run-dir", default="runs/locomotion/flat", help="run folder")
     p.add_argument("--iterations", type=count(), default=1500)
@@ -70,11 +177,11 @@ def add_train(commands: Commands, name: str, help_text: str) -> argparse.Argumen
     add_update_threads(p)
     add_json(p)
     views.add_no_plots(p)
-    p.set_defaults(func=cmd_train)
+    p.set_defaults(func=cmd_train_run)
     return p
 
 
-def cmd_train(args: argparse.Namespace) -> int:
+def cmd_train_run(args: argparse.Namespace) -> int:
     from binwalker.viz.watched import train_locomotion
 
     options = {

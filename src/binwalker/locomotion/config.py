@@ -194,6 +194,40 @@ class LocomotionEnvConfig:
     seed: int = 0
 
 
+# While walking, the highest hip may rise at most this far above its nominal height [m]
+# (`policy.walking_pose_envelope`). The corners of the pose range (height +0.05 m with |pitch|
+# 0.3 rad) lift the rear or front hips 0.12 m, to 0.47 m, where a leg whose knee stops at
+# -0.65 rad reaches at most ~0.50 m: stance legs near full stretch while they sweep. The shipped
+# policy fell there (docs/benchmarks.md, Locomotion: the pose envelope).
+WALKING_HIP_RISE_M = 0.05
+MAX_WALKING_HIP_RISE_M = 0.2
+
+
+@dataclass
+class DeploymentConfig:
+    """The wrapper a trained policy runs behind when deployed (`policy.LocomotionPolicy`): the
+    `deployment` section of a run's or policy folder's `config.yaml`, read back by the policy
+    loader (a folder without it gets these defaults)."""
+
+    walking_hip_rise: float = WALKING_HIP_RISE_M  # pose envelope while walking [m]
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= self.walking_hip_rise <= MAX_WALKING_HIP_RISE_M:
+            raise ValueError(
+                f"deployment.walking_hip_rise must be in [0, {MAX_WALKING_HIP_RISE_M}] m,"
+                f" got {self.walking_hip_rise}"
+            )
+
+
+def deployment_from(data: dict[str, Any]) -> DeploymentConfig:
+    """The `deployment` section of a loaded `config.yaml` (defaults where it has none); a
+    KeyError names an unknown field, a ValueError a value out of range."""
+    section = data.get("deployment") or {}
+    if not isinstance(section, dict):
+        raise ValueError(f"deployment: expected a mapping, got {section!r}")
+    return _build(DeploymentConfig, section)
+
+
 def make_flat_cfg() -> LocomotionEnvConfig:
     return LocomotionEnvConfig()
 
@@ -289,6 +323,15 @@ def apply_ppo_overrides(ppo_cfg: dict[str, Any], overrides: dict[str, Any]) -> d
     """A copy of an rsl-rl runner config (`make_ppo_cfg`) with dotted-key settings replaced,
     e.g. {"algorithm.desired_kl": 0.002, "num_steps_per_env": 48}; checked as the env's."""
     return _override(copy.deepcopy(ppo_cfg), overrides, "PPO setting")
+
+
+def override_settings(
+    data: dict[str, Any], overrides: dict[str, Any], what: str = "setting"
+) -> dict[str, Any]:
+    """`data` (nested dicts, changed in place and returned) with dotted-key settings replaced,
+    each checked against the old value's kind; KeyError for an unknown key, ValueError for a
+    value of the wrong kind, both naming the key (`what` prefixes the message)."""
+    return _override(data, overrides, what)
 
 
 def _override(data: dict[str, Any], overrides: dict[str, Any], what: str) -> dict[str, Any]:

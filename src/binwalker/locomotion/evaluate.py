@@ -25,11 +25,11 @@ import mujoco
 import numpy as np
 
 from binwalker.estimation.onboard import Onboard, check_state_source
-from binwalker.locomotion.config import CommandRanges, sample_edge_pose
+from binwalker.locomotion.config import WALKING_HIP_RISE_M, CommandRanges, sample_edge_pose
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.model import set_contact_model
 from binwalker.locomotion.observation import quat_to_mat, roll_pitch_yaw
-from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, WALKING_HIP_RISE_M, LocomotionPolicy
+from binwalker.locomotion.policy import DEFAULT_POLICY_DIR, LocomotionPolicy
 from binwalker.locomotion.swing import SwingMonitor, pool_swing
 from binwalker.locomotion.symmetry import mirror_error
 from binwalker.robot import constants as C
@@ -66,8 +66,8 @@ class EvalConfig:
     # diagnostic: every geom's contact time constant [s] (solref[0]; MuJoCo's default 0.02 lets
     # a standing robot's feet sink 5-13 mm; 0.01: 2-4 mm, 0.005: under 1 mm). None: the model's
     contact_timeconst: float | None = None
-    # the robot's leg contact time constant [s] (RobotConfig.leg_contact_timeconst); None: the
-    # deployed robot's. To score a policy on a robot other than the one it was trained for.
+    # the robot's leg contact time constant [s] (RobotConfig.leg_contact_timeconst; None: as
+    # deployed), to score a policy on a robot other than the one it was trained for
     leg_contact_timeconst: float | None = None
     # act with the policy's left-right symmetric part (LocomotionPolicy(symmetrize=True))
     symmetrize: bool = False
@@ -76,9 +76,7 @@ class EvalConfig:
     # full stretch; velocities as usual. Not the paper's protocol: a harder one, to rank policies
     # on the poses their flat falls came from with more falls per episode
     pose_edge: bool = False
-    # the policy's pose envelope while walking (LocomotionPolicy(walking_hip_rise=...)) [m];
-    # None: every command reaches the network as drawn. RMSE is always taken against the
-    # command as drawn
+    # pose envelope while walking [m] (LocomotionPolicy(walking_hip_rise=...)); None: none
     walking_hip_rise: float | None = WALKING_HIP_RISE_M
     # what the policy observes: "estimator" (the robot's simulated sensors and its state
     # estimator, `estimation.onboard`, updated every physics step) or "truth" (the simulator's

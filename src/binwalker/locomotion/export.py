@@ -59,10 +59,15 @@ def export_policy(
     left-right symmetric part, (f(o) + M_a f(M_o o)) / 2 (`symmetric_model.SymmetricMLPModel`,
     which loads a plain actor's weights unchanged); False the plain network f itself (the same
     weights of a symmetric actor, without the mirror). The written config.yaml names the
-    exported class. `out_dir` may not be `run_dir` (the files are copied from it)."""
+    exported class, and its `deployment` section the wrapper settings the policy loader applies.
+    `out_dir` may not be `run_dir` (the files are copied from it)."""
     from binwalker.locomotion.symmetric_model import SYMMETRIC_ACTOR
 
-    config_path = run_dir / "config.yaml"
+    # the config the checkpoint was trained with (`model_<it>.yaml` beside it, written by
+    # `train locomotion --task/--recipe`), else the run's
+    config_path = checkpoint.with_suffix(".yaml")
+    if not config_path.is_file():
+        config_path = run_dir / "config.yaml"
     if not config_path.is_file():
         raise FileNotFoundError(f"{config_path} not found: export needs the run's config.yaml")
     if out_dir.resolve() == run_dir.resolve():

@@ -16,7 +16,13 @@ import numpy as np
 
 from binwalker.artefacts import verify_policy_dir
 from binwalker.locomotion import gait
-from binwalker.locomotion.config import LocomotionEnvConfig, from_dict
+from binwalker.locomotion.config import (
+    MAX_WALKING_HIP_RISE_M,
+    DeploymentConfig,
+    LocomotionEnvConfig,
+    deployment_from,
+    from_dict,
+)
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.locomotion.observation import (
     FrameHistory,
@@ -29,13 +35,8 @@ from binwalker.robot.index import RobotIndex
 
 DEFAULT_POLICY_DIR = Path(__file__).resolve().parent.parent / "assets" / "locomotion"
 
-# While walking, the highest hip may rise at most this far above its nominal height [m] (see
-# `walking_pose_envelope`). The corners of the pose range (height +0.05 m with |pitch| 0.3 rad)
-# lift the rear or front hips 0.12 m, to 0.47 m, where a leg whose knee stops at -0.65 rad
-# reaches at most ~0.50 m: stance legs near full stretch while they sweep. The shipped policy
-# fell there (docs/benchmarks.md, Locomotion: the pose envelope).
-WALKING_HIP_RISE_M = 0.05
-MAX_WALKING_HIP_RISE_M = 0.2
+# the pose envelope's default and bound live with the config's `deployment` section
+HIP_RISE_FROM_CONFIG = "config"  # LocomotionPolicy(walking_hip_rise=...): the folder's setting
 HIP_X_M = float(np.abs(C.HIP_POS_BASE[:, 0]).max())  # hips ahead of / behind the base origin
 
 
@@ -63,6 +64,25 @@ def walking_pose_envelope(
     return replace(cmd, height=float(max(limit, min_height)))
 
 
+def read_deployment(config_data: dict) -> DeploymentConfig:
+    """The deployment settings of a loaded policy `config.yaml`; ArtefactError when bad."""
+    from binwalker.artefacts import ArtefactError
+
+    try:
+        return deployment_from(config_data)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ArtefactError(f"policy config: field `deployment`: {exc}") from None
+
+
+def policy_deployment(policy_dir: Path = DEFAULT_POLICY_DIR) -> DeploymentConfig:
+    """The deployment settings in `policy_dir`/config.yaml (defaults where it has none)."""
+    import yaml
+
+    path = Path(policy_dir) / "config.yaml"
+    data = yaml.safe_load(path.read_text()) if path.is_file() else {}
+    return read_deployment(data if isinstance(data, dict) else {})
+
+
 def shipped_policy_available(policy_dir: Path = DEFAULT_POLICY_DIR) -> bool:
     """Whether `policy_dir` (default: the shipped one) holds a policy: policy.onnx + config.yaml."""
     return (policy_dir / "policy.onnx").is_file() and (policy_dir / "config.yaml").is_file()
@@ -88,7 +108,9 @@ class LocomotionPolicy:
     `--symmetry actor`; its ONNX graph computes the mean), so this changes nothing for it.
 
     walking_hip_rise: the pose envelope while walking (`walking_pose_envelope`) in metres, None
-    to give the policy every command as it comes. `command` is the command as requested,
+    to give the policy every command as it comes; by default the policy folder's
+    `deployment.walking_hip_rise` (`config.DeploymentConfig`; WALKING_HIP_RISE_M when the
+    folder's config has no such section). `command` is the command as requested,
     `policy_command` what the network sees.
     """
 
@@ -99,11 +121,12 @@ class LocomotionPolicy:
         policy_dir: Path = DEFAULT_POLICY_DIR,
         num_threads: int = 1,
         symmetrize: bool = False,
-        walking_hip_rise: float | None = WALKING_HIP_RISE_M,
+        walking_hip_rise: float | str | None = HIP_RISE_FROM_CONFIG,
     ) -> None:
         import onnxruntime as ort
 
-        check_walking_hip_rise(walking_hip_rise)
+        if walking_hip_rise != HIP_RISE_FROM_CONFIG:
+            check_walking_hip_rise(walking_hip_rise)  # type: ignore[arg-type]
 
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = num_threads
@@ -115,7 +138,9 @@ class LocomotionPolicy:
         self.model, self.idx = model, idx
         self.control_dt = self.cfg.physics_dt * self.cfg.decimation
         self.history = FrameHistory(1, self.cfg.history)
-        self.walking_hip_rise = walking_hip_rise
+        if walking_hip_rise == HIP_RISE_FROM_CONFIG:
+            walking_hip_rise = read_deployment(files.config_data).walking_hip_rise
+        self.walking_hip_rise: float | None = walking_hip_rise  # type: ignore[assignment]
         self.command = BaseCommand()
         self.policy_command = BaseCommand()
         self.action = np.zeros((1, 12), np.float32)

@@ -44,7 +44,7 @@ class EvalProtocol:
     leg_contact_timeconst: float | None = None  # the robot's legs [s] (None: as deployed)
     symmetrize: bool = False  # act with the policy's left-right symmetric part
     pose_edge: bool = False  # stress test: raised, strongly pitched poses
-    walking_hip_rise: float | None = None  # pose envelope [m] (None: the policy's, 0.05)
+    walking_hip_rise: float | None = None  # pose envelope [m] (None: the policy folder's)
     no_pose_envelope: bool = False  # every command reaches the network as drawn
     state: str = "truth"  # what the policy observes: "estimator" or "truth"
     seed: int = 0
@@ -55,9 +55,15 @@ class EvalProtocol:
 def eval_config(p: EvalProtocol) -> EvalConfig:
     """The `evaluate.EvalConfig` of `p`, checked (before any worker starts): ProtocolError."""
     from binwalker.locomotion.evaluate import EvalConfig
-    from binwalker.locomotion.policy import WALKING_HIP_RISE_M, check_walking_hip_rise
+    from binwalker.locomotion.policy import (
+        DEFAULT_POLICY_DIR,
+        check_walking_hip_rise,
+        policy_deployment,
+    )
 
-    hip_rise = WALKING_HIP_RISE_M if p.walking_hip_rise is None else p.walking_hip_rise
+    hip_rise = p.walking_hip_rise
+    if hip_rise is None:  # the policy folder's deployment setting
+        hip_rise = policy_deployment(Path(p.policy or DEFAULT_POLICY_DIR)).walking_hip_rise
     if p.no_pose_envelope and p.walking_hip_rise is not None:
         raise ProtocolError("--walking-hip-rise and --no-pose-envelope exclude each other")
     try:  # one bound, the policy's own

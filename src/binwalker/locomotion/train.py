@@ -302,10 +302,15 @@ def train(
 
 
 def _make_runner(
-    env_cfg: LocomotionEnvConfig, ppo_cfg: dict[str, Any], run_dir: Path, update_threads: int
+    env_cfg: LocomotionEnvConfig,
+    ppo_cfg: dict[str, Any],
+    run_dir: Path,
+    update_threads: int,
+    device: str = "cpu",
 ) -> tuple[Any, Any]:
-    """The batched env and rsl-rl's PPO runner (logging to `run_dir`), torch seeded with the
-    env's seed and on one thread outside the PPO updates (`threads_for_update`)."""
+    """The batched env and rsl-rl's PPO runner (logging to `run_dir`, networks on `device`;
+    the env steps on the CPU), torch seeded with the env's seed and on one thread outside the
+    PPO updates (`threads_for_update`)."""
     from rsl_rl.runners import OnPolicyRunner
 
     from binwalker.locomotion.env import LocomotionEnv
@@ -314,7 +319,7 @@ def _make_runner(
     torch.set_num_threads(1)  # PPO on tiny MLPs: extra threads only spin against the physics
     env = LocomotionEnv(env_cfg)
     runner = OnPolicyRunner(
-        env, json.loads(json.dumps(ppo_cfg)), log_dir=str(run_dir), device="cpu"
+        env, json.loads(json.dumps(ppo_cfg)), log_dir=str(run_dir), device=device
     )
     threads_for_update(runner, update_threads)
     return env, runner

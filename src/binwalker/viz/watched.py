@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -146,10 +147,26 @@ class TrainBar:
 def train_locomotion(
     run_dir: Path, iterations: int, out: Outputs, json_output: bool, **kwargs: Any
 ) -> tuple[dict[str, Any], list[Path]]:
-    """`locomotion.train.train`; with `out.bars`, a bar with the ETA stands for rsl-rl's
-    per-iteration printout (which goes to run_dir/train.log instead). Then, unless
-    `out.plots` is off, training.png from the run's TensorBoard logs."""
+    """`locomotion.train.train` watched as `watch_training` does."""
     from binwalker.locomotion.train import train
+
+    def work(callbacks: list[Any]) -> dict[str, Any]:
+        return train(run_dir, iterations, iteration_callbacks=callbacks, **kwargs)
+
+    return watch_training(run_dir, iterations, out, json_output, work)
+
+
+def watch_training(
+    run_dir: Path,
+    iterations: int,
+    out: Outputs,
+    json_output: bool,
+    work: Callable[[list[Any]], dict[str, Any]],
+) -> tuple[dict[str, Any], list[Path]]:
+    """Run `work(iteration_callbacks)` (a training run in `run_dir` of `iterations` PPO
+    iterations); with `out.bars`, a bar with the ETA stands for rsl-rl's per-iteration
+    printout (which goes to run_dir/train.log instead). Then, unless `out.plots` is off,
+    training.png from the run's TensorBoard logs."""
     from binwalker.viz import eval_plots
 
     files: list[Path] = []
@@ -160,12 +177,12 @@ def train_locomotion(
         pg.say(f"training log: {log}; TensorBoard: tensorboard --logdir {run_dir}", True)
         try:
             with open(log, "a") as f, contextlib.redirect_stdout(f):
-                report = train(run_dir, iterations, iteration_callbacks=[bar], **kwargs)
+                report = work([bar])
         finally:
             bar.close()
         files.append(log)
     else:
-        report = train(run_dir, iterations, **kwargs)
+        report = work([])
     if out.plots:
         png = eval_plots.training(run_dir / "training.png", run_dir)
         if png is not None:

@@ -164,3 +164,5 @@ ppo:
     desired_kl: 0.01
   logger: tensorboard
   check_for_nan: true
+deployment:
+  walking_hip_rise: 0.05

@@ -249,3 +249,33 @@ def test_the_policy_loader_reads_the_deployment_settings(tmp_path: Path) -> None
     (folder / "config.yaml").write_text(yaml.safe_dump(data))
     with pytest.raises(ArtefactError, match="deployment"):
         verify_policy_dir(folder)
+
+
+def test_a_run_interrupted_inside_a_stage_resumes_inside_it(registry, tmp_path: Path) -> None:
+    from binwalker.locomotion import staged
+
+    registry.register_recipe(
+        "tiny",
+        [
+            tasks.Stage("flat", "aliengo-z1-flat", 1, TINY),
+            tasks.Stage("rough", "aliengo-z1-rough", 3, TINY),
+        ],
+    )
+
+    def stop_at_2(runner, it, losses, stats) -> None:
+        if it == 2:
+            raise KeyboardInterrupt  # as Ctrl-C: the checkpoint of iteration 2 is kept
+
+    run = tmp_path / "run"
+    start = staged.StartRequest(recipe="tiny", run_dir=run)
+    session = staged.Session(command="first", update_threads=1)
+    report = staged.prepare(start, session).train([stop_at_2])
+    assert report["interrupted"] is True and report["complete"] is False
+    assert [s["iterations_done"] for s in report["stages"]] == [1, 2]  # 1 and 2 done
+    assert (run / "model_2.pt").is_file() and (run / "model_2.yaml").is_file()
+    resumed = staged.prepare(staged.StartRequest(resume=run), session)
+    assert resumed.iterations_left == 1
+    report = resumed.train([])
+    assert report["complete"] is True and report["interrupted"] is False
+    assert [s["iterations_done"] for s in report["stages"]] == [1, 3]
+    assert report["iterations_total"] == 4 and report["resumed_with"] == ["first"]

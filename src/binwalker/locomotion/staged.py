@@ -111,7 +111,8 @@ def prepare(start: StartRequest, session: Session) -> PreparedRun:
         recipe = get_recipe(str(start.recipe))
     plan = plan_run(recipe, start.seed, start.overrides, start.iterations, start.iterations_scale)
     run_dir = start.run_dir or Path("runs/locomotion") / recipe.name
-    if latest_checkpoint(run_dir) is not None or (run_dir / PLAN_FILE).is_file():
+    used = latest_checkpoint(run_dir) is not None or (run_dir / PLAN_FILE).is_file()
+    if used and _rank() == 0:  # the other ranks may already see rank 0's plan.yaml
         raise UserError(
             f"{run_dir} holds a run already: --resume {run_dir} continues it, or choose another"
             " --run-dir"
@@ -236,6 +237,11 @@ def _train_from(
         raise UserError(f"{run_dir}: the run is complete ({total} iterations)")
     k = next(i for i, s in enumerate(stages) if next_it < s["first_iteration"] + s["iterations"])
     last = len(stages) - 1 if session.stop_after is None else _stage_index(plan, session.stop_after)
+    if last < k:
+        raise UserError(
+            f"--stop-after {session.stop_after!r}: the run is past it, in stage"
+            f" {stages[k]['name']!r}"
+        )
     if _world_size() > 1:  # rsl-rl-lib sets up the process group once per process
         last = k
     for i in range(k, last + 1):
@@ -243,10 +249,11 @@ def _train_from(
         fresh = next_it == stage["first_iteration"]
         t0 = time.time()
         interrupted, runner, env_cfg = _train_stage(run_dir, stage, ckpt, fresh, next_it, session)
+        if runner.current_learning_iteration is None:  # stopped before its first iteration
+            runner.current_learning_iteration = next_it - 1
         entry = report["stages"][i]
         entry["wall_time_s"] += time.time() - t0
-        done = runner.current_learning_iteration + 1 - stage["first_iteration"]
-        entry["iterations_done"] = done
+        entry["iterations_done"] = runner.current_learning_iteration + 1 - stage["first_iteration"]
         report["env_steps_total"] += (
             (runner.current_learning_iteration + 1 - next_it)
             * stage["config"]["ppo"]["num_steps_per_env"]

@@ -460,7 +460,8 @@ def _learn(
             init_at_random_ep_len=not resume and warmup == 0,
         )
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM: keep the work done so far
-        runner.save(str(run_dir / f"model_{runner.current_learning_iteration}.pt"))
+        if runner.current_learning_iteration is not None:  # None: no iteration done yet
+            runner.save(str(run_dir / f"model_{runner.current_learning_iteration}.pt"))
         return True
     finally:
         signal.signal(signal.SIGTERM, previous_handler)

@@ -145,7 +145,12 @@ def test_a_two_stage_recipe_trains_stops_and_resumes_at_its_second_stage(
         "tiny",
         [
             tasks.Stage("flat", "aliengo-z1-flat", 2, TINY),
-            tasks.Stage("rough", "aliengo-z1-rough", 2, {**TINY, "curriculum.action_std_max": 0.5}),
+            tasks.Stage(
+                "rough",
+                "aliengo-z1-rough",
+                2,
+                {**TINY, "curriculum.action_std_max": 0.5, "deployment.walking_hip_rise": 0.04},
+            ),
         ],
     )
     run, whole = tmp_path / "run", tmp_path / "whole"
@@ -178,7 +183,7 @@ def test_a_two_stage_recipe_trains_stops_and_resumes_at_its_second_stage(
     assert report["wall_time_s_total"] == pytest.approx(
         sum(s["wall_time_s"] for s in report["stages"])
     )
-    assert report["deployment"] == {"walking_hip_rise": 0.05}
+    assert report["deployment"] == {"walking_hip_rise": 0.04}
     # each checkpoint has the config it was trained with beside it; the hashes are of those
     plan = yaml.safe_load((run / "plan.yaml").read_text())
     for ckpt in sorted(run.glob("model_*.pt")):
@@ -190,6 +195,14 @@ def test_a_two_stage_recipe_trains_stops_and_resumes_at_its_second_stage(
     assert (run / "model_1.pt").is_file() and (run / "model_3.pt").is_file()
     assert tasks.config_sha256([s["config"] for s in plan["stages"]]) == report["config_sha256"]
     assert list(run.glob("events.out.tfevents.*"))  # rsl-rl's TensorBoard writer
+    # the export takes the checkpoint's own config: its deployment settings reach the loader
+    from binwalker.locomotion.export import export_policy
+    from binwalker.locomotion.policy import policy_deployment
+
+    export_policy(run / "model_1.pt", run, tmp_path / "flat_export")
+    assert policy_deployment(tmp_path / "flat_export").walking_hip_rise == 0.05
+    export_policy(run / "model_3.pt", run, tmp_path / "export")
+    assert policy_deployment(tmp_path / "export").walking_hip_rise == 0.04
     # the same recipe in one go: the same plan and report shape
     assert _train("--recipe", "tiny", "--run-dir", str(whole), "--seed", "3") == 0
     once = json.loads(capsys.readouterr().out)

@@ -50,7 +50,9 @@ def register(commands: Commands) -> None:
 
 def _add_train_locomotion(lab: Commands) -> None:
     p = locomotion.add_train_run(
-        lab, "train-locomotion", "train locomotion + PPO, symmetry, curriculum flags"
+        lab,
+        "train-locomotion",
+        "one training run (from scratch, a checkpoint or an export) + PPO, symmetry, curriculum",
     )
     g = p.add_argument_group(RESEARCH)
     g.add_argument(

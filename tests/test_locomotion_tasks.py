@@ -77,6 +77,7 @@ def test_overrides_are_checked_and_name_the_bad_key() -> None:
         ({"ppo.num_steps_per_env": 2.5}, "ppo.num_steps_per_env.*whole number"),
         ({"rewards.base_height": 1.0}, "setting 'rewards.base_height' unknown.*'env'"),
         ({"curriculum.start_level": -1}, "curriculum.start_level must be >= 0"),
+        ({"curriculum.start_level": 2}, "below env.terrain.rows"),
         ({"deployment.walking_hip_rise": 0.5}, "walking_hip_rise must be in"),
         ({"env.randomization.push_speed": [0.9, 0.1]}, "push_speed"),
     ]
@@ -111,6 +112,15 @@ def test_registering_is_one_call_and_checks_its_stages(registry) -> None:
     ]
     with pytest.raises(UserError, match="registered already"):
         registry.register_task("bumpy", bumpy)
+
+    def reversed_push():
+        cfg = make_flat_cfg()
+        cfg.randomization.push_speed = (0.5, 0.1)  # set after the dataclass checked itself
+        return cfg
+
+    with pytest.raises(UserError, match="push_speed"):
+        registry.register_task("broken", reversed_push)
+    assert "broken" not in registry.list_tasks()  # a task that does not build stays out
     with pytest.raises(UserError, match=r"stage 'x'.*env.nope"):
         registry.register_recipe("bad", [tasks.Stage("x", "bumpy", 2, {"env.nope": 1})])
     with pytest.raises(UserError, match=r"stage 'x'.*task 'missing' unknown"):

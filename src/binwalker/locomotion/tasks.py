@@ -55,8 +55,8 @@ class Curriculum:
     # rough terrain: the robots start spread uniformly over curriculum rows 0..start_level
     start_level: int = 0
     # cap on the actor's exploration noise (action std) at the stage start; 0 keeps it.
-    # Fine-tuning stages cap it: an std of 0.86 made 65 % of training episodes fall under the
-    # deployment's elliptic cones, 0.43 did not (stage 5 of the shipped policy)
+    # Fine-tuning stages cap it: with an std of 0.86, 65 % of training episodes fell under the
+    # deployment's elliptic cones; the shipped policy's stage 5 halved it to 0.43
     action_std_max: float = 0.0
 
     def __post_init__(self) -> None:
@@ -119,8 +119,16 @@ def register_task(
         raise UserError(f"task {name!r} is registered already (pass replace=True to change it)")
     _check_iterations(f"task {name!r}", iterations)
     task = Task(name, env, ppo, curriculum, deployment, iterations, description)
+    previous = _TASKS.get(name)
     _TASKS[name] = task
-    resolve(task.name)  # its factories run and build valid configs
+    try:
+        resolve(task.name)  # its factories run and build valid configs
+    except Exception:
+        if previous is None:
+            del _TASKS[name]
+        else:
+            _TASKS[name] = previous
+        raise
     return task
 
 
@@ -209,6 +217,12 @@ def apply_overrides(data: dict[str, Any], overrides: Mapping[str, Any]) -> dict[
         override_settings(data, dict(overrides), "setting")
         data["env"] = to_dict(from_dict(data["env"]))
         data["curriculum"] = asdict(Curriculum(**data["curriculum"]))
+        rows = data["env"]["terrain"]["rows"]
+        if data["curriculum"]["start_level"] >= rows:
+            raise ValueError(
+                f"curriculum.start_level must be below env.terrain.rows ({rows}),"
+                f" got {data['curriculum']['start_level']}"
+            )
         data["deployment"] = asdict(deployment_from(data))
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(str(exc).strip("\"'")) from None

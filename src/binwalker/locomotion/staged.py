@@ -381,7 +381,7 @@ def _last_iteration_stats(runner: Any) -> dict[str, float]:
     out: dict[str, float] = {}
     for key, buf in getattr(logger, "step_buffers", {}).items():
         if buf:
-            out[f"mean_episode_{key}"] = float(sum(buf) / len(buf))
+            out[key.rsplit("/", 1)[-1]] = float(sum(buf) / len(buf))  # e.g. mean_reward
     lengths = getattr(logger, "length_buffer", [])
     if lengths:
         out["mean_episode_length"] = float(sum(lengths) / len(lengths))

@@ -49,8 +49,10 @@ def register(commands: Commands) -> None:
 
 
 def _add_train_locomotion(lab: Commands) -> None:
-    p = locomotion.add_train(
-        lab, "train-locomotion", "train locomotion + PPO, symmetry, curriculum flags"
+    p = locomotion.add_train_run(
+        lab,
+        "train-locomotion",
+        "one training run (from scratch, a checkpoint or an export) + PPO, symmetry, curriculum",
     )
     g = p.add_argument_group(RESEARCH)
     g.add_argument(

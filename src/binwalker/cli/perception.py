@@ -1,5 +1,5 @@
 """Perception commands: `dataset perception`, `train detector`, `eval perception`,
-`bench perception`."""
+`eval tag`, `bench perception`."""
 
 from __future__ import annotations
 
@@ -175,6 +175,38 @@ def cmd_eval(args: argparse.Namespace) -> int:
         return error(str(exc))
     print_result(result, args.json)
     views.report_files(files, args.json)
+    return 0
+
+
+def add_eval_tag(commands: Commands, name: str, help_text: str) -> argparse.ArgumentParser:
+    """`eval tag`: the station's tag seen by the simulated D435 (`perception.tag_eval`)."""
+    p = commands.add_parser(name, help=help_text, description=help_text)
+    p.add_argument("--per-cell", type=count(1000), default=4, help="draws per range x angle cell")
+    p.add_argument("--seed", type=SEED, default=0)
+    p.add_argument(
+        "--width", type=number(64, 1920, integer=True), default=320, help="image width [px]"
+    )
+    p.add_argument(
+        "--height", type=number(48, 1080, integer=True), default=240, help="image height [px]"
+    )
+    p.add_argument("--hide-tag", action="store_true", help="a box in front of the tag")
+    p.add_argument("--no-mounted", action="store_true", help="skip the robot-mounted sweep")
+    add_json(p)
+    p.set_defaults(func=cmd_eval_tag)
+    return p
+
+
+def cmd_eval_tag(args: argparse.Namespace) -> int:
+    from binwalker.perception.tag_eval import TagEvalConfig, evaluate_tags
+
+    cfg = TagEvalConfig(
+        per_cell=int(args.per_cell),
+        seed=int(args.seed),
+        width=int(args.width),
+        height=int(args.height),
+        occluder=bool(args.hide_tag),
+    )
+    print_result(evaluate_tags(cfg, mounted=not args.no_mounted), args.json)
     return 0
 
 

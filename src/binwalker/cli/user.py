@@ -29,6 +29,7 @@ def register(commands: Commands) -> None:
     manipulation.add_eval_grasp(evaluate, "grasp", "real grasps, loading and unloading in sim")
     pick.add_eval_pick(evaluate, "pick", "picking in the mission loop on single-item scenes")
     estimation.add_eval(evaluate, "estimator", "state estimator vs truth on walking episodes")
+    perception.add_eval_tag(evaluate, "tag", "station tag detection rate and pose error by range")
 
     bench = add_group(commands, "bench", "measure speeds")
     robot.add_bench_sim(bench)

@@ -4,10 +4,11 @@ The station (box and tag, as the scene builds it) stands on a ground plane; a fr
 with the onboard D435's intrinsics and noise model (`SimulatedD435`, colour effects on) is
 placed on a seeded grid of range (camera to tag centre) x off-axis angle (tag normal to the
 line of sight) cells, a few draws per cell: camera height from the tag's centre (0.10 m) to
-1.0 m, the tag anywhere in the central 60 % of the image, roll within +-3 deg. Each frame
-runs `detect_tags`; a draw counts as detected when the station's tag is decoded and usable.
-Errors compare the measured T_cam_tag with the true one: position error [mm] (distance
-between the centres) and angle error [deg] (the angle of R_true^T R_est).
+1.0 m, the tag anywhere in the central 60 % of the image with its plate inside the frame,
+roll within +-3 deg. Each frame runs `detect_tags`; a draw counts as detected when the
+station's tag is decoded and usable. Errors compare the measured T_cam_tag with the true one:
+position error [mm] (distance between the centres) and angle error [deg] (the angle of
+R_true^T R_est).
 
 `mounted` puts the whole robot standing in front of the tag, head-on, at increasing distances:
 the camera's fixed 30 deg pitch decides where the tag is in the frame at all.
@@ -27,7 +28,12 @@ from binwalker.perception.d435 import D435Config, SimulatedD435, invert_transfor
 from binwalker.perception.tags import detect_tags
 from binwalker.robot import constants as C
 from binwalker.robot.camera import R_MJCAM_TO_OPTICAL, CameraIntrinsics
-from binwalker.world.fiducials import STATION_TAG_ID, STATION_TAG_SIZE_M, station_tag_pose
+from binwalker.world.fiducials import (
+    STATION_TAG_ID,
+    STATION_TAG_SIZE_M,
+    plate_half,
+    station_tag_pose,
+)
 from binwalker.world.scene import Pose2D, add_station
 
 RANGE_EDGES = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # [m]
@@ -125,8 +131,12 @@ def draw_poses(cfg: TagEvalConfig, T_world_tag: np.ndarray, K: np.ndarray) -> li
                 p_cam = p_tag + r * (R_tag @ d_tag)
                 R = look_at(p_cam, p_tag, math.radians(float(rng.uniform(-3, 3))))
                 # turn the camera so the tag lands at a random pixel in the central 60 %
-                du = rng.uniform(-0.3, 0.3) * cfg.width / K[0, 0]
-                dv = rng.uniform(-0.3, 0.3) * cfg.height / K[1, 1]
+                # (with the whole plate and a margin in the frame)
+                half_px = 0.6 * plate_half(STATION_TAG_SIZE_M) * 2 * K[0, 0] / r
+                su = max(0.0, min(0.3 * cfg.width, cfg.width / 2 - half_px))
+                sv = max(0.0, min(0.3 * cfg.height, cfg.height / 2 - half_px))
+                du = rng.uniform(-su, su) / K[0, 0]
+                dv = rng.uniform(-sv, sv) / K[1, 1]
                 R = R @ _turn_z_onto(np.array([du, dv, 1.0])).T
                 T = np.eye(4)
                 T[:3, :3], T[:3, 3] = R, p_cam
@@ -292,3 +302,19 @@ def mounted_sweep(cfg: TagEvalConfig) -> dict:
         "mounted_nearest_m": min(seen) if seen else None,
         "mounted_farthest_m": max(seen) if seen else None,
     }
+
+
+def evaluate_tags(cfg: TagEvalConfig, mounted: bool = True) -> dict:
+    """`eval tag`: the grid's figures (`summarise`), the mounted sweep, and what was run."""
+    report = {
+        "resolution": [cfg.width, cfg.height],
+        "tag_size_m": STATION_TAG_SIZE_M,
+        "tag_id": STATION_TAG_ID,
+        "per_cell": cfg.per_cell,
+        "seed": cfg.seed,
+        "tag_hidden": cfg.occluder,
+    }
+    report |= summarise(run_draws(cfg))
+    if mounted:
+        report |= mounted_sweep(cfg)
+    return report

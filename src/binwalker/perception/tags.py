@@ -37,14 +37,21 @@ class TagDetectorConfig:
     """Thresholds of `detect_tags`. Pixels [px], angles [deg], lengths [m]."""
 
     min_side_px: float = 12.0  # shortest quad side: below this the corners are unreliable
+    # images below this width are enlarged 2x for the detector (tags 2 px per cell decode)
+    upscale_below_px: int = 640
     max_view_angle_deg: float = 70.0  # tag normal vs the line of sight
     min_depth_fraction: float = 0.4  # valid depth pixels among those inside the tag
     max_plane_rms_m: float = 0.02  # depth plane residual beyond stereo noise
     # depth range and corner range may differ by this many combined sigmas (+ range_floor_m)
     range_sigmas: float = 4.0
     range_floor_m: float = 0.03
-    corner_sigma_px: float = 0.3  # corner error assumed when weighting the corner range
+    # corner errors weighting the corners' range and tilt against the depth's (chosen on
+    # `eval tag --seed 0`: the range prefers the depth more than the tilt does)
+    corner_sigma_px: float = 0.3
+    corner_tilt_sigma_px: float = 0.1
     stereo_sigma_at_1m: float = 0.0038  # D435 depth sigma at 1 m [m] (scales with range^2)
+    correlated_share: float = 0.5  # of the depth variance, in a smooth field (`D435Config`)
+    fuse_normal: bool = True  # blend the depth plane's normal into the orientation
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,38 @@ def tag_depth_points(
     return pts, int(len(vs))
 
 
+def _rotate_onto(R: np.ndarray, n_new: np.ndarray) -> np.ndarray:
+    """R with the smallest rotation applied that turns its z axis onto unit n_new."""
+    axis = np.cross(R[:, 2], n_new)
+    s, c = float(np.linalg.norm(axis)), float(np.clip(R[:, 2] @ n_new, -1.0, 1.0))
+    if s < 1e-12:
+        return R
+    return cv2.Rodrigues(axis / s * math.atan2(s, c))[0] @ R
+
+
+def _fused_rotation(
+    R: np.ndarray,
+    fit: _DepthFit,
+    side_px: float,
+    tag_size_m: float,
+    ray: np.ndarray,
+    sig_z: float,
+    cfg: TagDetectorConfig,
+) -> np.ndarray:
+    """R with its normal turned onto the inverse-variance blend of the corners' normal and
+    the depth plane's. Corner tilt error [rad]: ~ sqrt(2 s / side) face on (the planar
+    ambiguity), 2 s / (side sin(view angle)) oblique; depth tilt error: the stereo error
+    over the fitted patch's extent (its correlated half does not average out)."""
+    s = cfg.corner_tilt_sigma_px
+    sin_view = math.sqrt(max(0.0, 1.0 - float(R[:, 2] @ -ray) ** 2))
+    sig_p = min(math.sqrt(2.0 * s / side_px), 2.0 * s / (side_px * max(sin_view, 1e-3)))
+    extent = 0.8 * tag_size_m  # the fitted patch (`tag_depth_points` shrink)
+    sig_n = math.sqrt(2.0) * sig_z * math.sqrt(cfg.correlated_share) / extent
+    w_p, w_n = 1.0 / sig_p**2, 1.0 / sig_n**2
+    n = w_p * R[:, 2] + w_n * fit.normal
+    return _rotate_onto(R, n / np.linalg.norm(n))
+
+
 @dataclass(frozen=True)
 class _DepthFit:
     points: int
@@ -210,6 +249,8 @@ def _measure(
         else:
             w_c, w_d = 1.0 / sig_c**2, 1.0 / sig_d**2
             r = (w_c * r_corner + w_d * r_depth) / (w_c + w_d)
+            if cfg.fuse_normal:
+                R = _fused_rotation(R, fit, side, tag_size_m, ray, sig_z, cfg)
     T = np.eye(4)
     T[:3, :3], T[:3, 3] = R, r * ray
     return T, reason
@@ -228,14 +269,19 @@ def view_angle_deg(T_cam_tag: np.ndarray) -> float:
     return math.degrees(math.acos(float(np.clip(c, -1.0, 1.0))))
 
 
-def find_tag_corners(rgb: np.ndarray) -> list[tuple[int, np.ndarray]]:
-    """Decoded tags in an (H, W, 3) uint8 RGB image: [(tag id, corners (4, 2) [px])]."""
+def find_tag_corners(rgb: np.ndarray, upscale: int = 1) -> list[tuple[int, np.ndarray]]:
+    """Decoded tags in an (H, W, 3) uint8 RGB image: [(tag id, corners (4, 2) [px])].
+    upscale > 1 runs the detector on the image enlarged that many times (bicubic): the
+    contours of tags a few pixels per cell across are then found and decoded."""
     gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    if upscale > 1:
+        gray = cv2.resize(gray, None, fx=upscale, fy=upscale, interpolation=cv2.INTER_CUBIC)
     corners, ids, _ = _DETECTOR.detectMarkers(gray)
     if ids is None:
         return []
     pairs = zip(ids.ravel(), corners, strict=True)
-    return [(int(i), c.reshape(4, 2).astype(np.float64)) for i, c in pairs]
+    # pixel centres: x_big = upscale (x + 0.5) - 0.5
+    return [(int(i), (c.reshape(4, 2) + 0.5) / upscale - 0.5) for i, c in pairs]
 
 
 def detect_tags(
@@ -253,8 +299,9 @@ def detect_tags(
         raise ValueError(f"rgb {rgb.shape} and depth {depth.shape} must be (H, W, 3) and (H, W)")
     if not tag_size_m > 0:
         raise ValueError(f"tag_size_m {tag_size_m} must be positive")
+    upscale = 2 if rgb.shape[1] < cfg.upscale_below_px else 1
     out = []
-    for tag_id, corners in find_tag_corners(rgb):
+    for tag_id, corners in find_tag_corners(rgb, upscale):
         side = _min_side(corners)
         T, reason = _measure(corners, depth, K, tag_size_m, cfg)
         angle = view_angle_deg(T)

@@ -110,7 +110,7 @@ def test_missing_or_inconsistent_depth_is_rejected():
     (det,) = detect_tags(rgb, np.zeros_like(depth), K, SIZE)
     assert det.reason == "depth missing on the tag"
     (det,) = detect_tags(rgb, depth - 0.4, K, SIZE)  # something 0.4 m in front of the tag
-    assert det.reason.startswith("depth range")
+    assert det.reason.startswith("depth range disagrees")
     bumpy = depth.copy()
     bumpy[::2] -= 0.15
     (det,) = detect_tags(rgb, bumpy, K, SIZE)

@@ -202,6 +202,17 @@ def run_draws(cfg: TagEvalConfig) -> list[dict]:
     return records
 
 
+def _max_range(rates: np.ndarray) -> float:
+    """The upper edge of the farthest range bin such that it and every nearer one have a
+    detection rate of at least RATE_BAR [m] (0 when the nearest bin has not)."""
+    out = 0.0
+    for i, rate in enumerate(rates):
+        if rate < RATE_BAR:
+            break
+        out = RANGE_EDGES[i + 1]
+    return out
+
+
 def summarise(records: list[dict]) -> dict:
     """The report's figures from the per-draw records."""
     nr, na = len(RANGE_EDGES) - 1, len(ANGLE_EDGES) - 1
@@ -218,15 +229,11 @@ def summarise(records: list[dict]) -> dict:
             pos_by_angle[j].append(rec["position_error_mm"])
             ang_by_angle[j].append(rec["angle_error_deg"])
         if "reason" in rec:
-            key = rec["reason"].split(" (")[0].split(" 0")[0].split(" 1")[0]
+            key = rec["reason"].split(":")[0]
             rejected[key] = rejected.get(key, 0) + 1
     rate_r = hit.sum(axis=1) / np.maximum(tot.sum(axis=1), 1)
     rate_a = hit.sum(axis=0) / np.maximum(tot.sum(axis=0), 1)
-    max_range = 0.0
-    for i in range(nr):
-        if rate_r[i] < RATE_BAR:
-            break
-        max_range = RANGE_EDGES[i + 1]
+    max_range = _max_range(rate_r)
     pos = [x for xs in pos_by_angle for x in xs]
     ang = [x for xs in ang_by_angle for x in xs]
     return {
@@ -245,9 +252,14 @@ def summarise(records: list[dict]) -> dict:
             for i in range(nr)
         },
         "max_detection_range_m": max_range,
+        "max_detection_range_m_by_angle": {
+            _bin_label(ANGLE_EDGES, j, " deg"): _max_range(hit[:, j] / np.maximum(tot[:, j], 1))
+            for j in range(na)
+        },
         "max_detection_range_definition": (
             f"upper edge of the farthest range bin such that it and every nearer bin have a "
-            f"detection rate >= {RATE_BAR} over all off-axis angles 0-60 deg"
+            f"detection rate >= {RATE_BAR} over all off-axis angles 0-60 deg (by_angle: "
+            "the same within each angle bin)"
         ),
         "position_error_mm_median_within_2m": _median(pos),
         "position_error_mm_p90_within_2m": _p90(pos),

@@ -32,6 +32,16 @@ _DICT = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
 N_TAG_IDS = int(_DICT.bytesList.shape[0])  # 587 ids in the family
 
 
+# why a decoded tag is not used (the part of `TagDetection.reason` before any colon)
+REJECTIONS = (
+    "too small",
+    "seen too edge-on",
+    "depth missing on the tag",
+    "depth not flat on the tag",
+    "depth range disagrees with the tag's size",
+)
+
+
 @dataclass(frozen=True)
 class TagDetectorConfig:
     """Thresholds of `detect_tags`. Pixels [px], angles [deg], lengths [m]."""
@@ -68,7 +78,7 @@ class TagDetection:
     range_m: float
     view_angle_deg: float
     side_px: float
-    reason: str | None = None
+    reason: str | None = None  # "kind" or "kind: details", kind one of REJECTIONS
 
     @property
     def usable(self) -> bool:
@@ -241,11 +251,14 @@ def _measure(
         sig_c = r_corner * cfg.corner_sigma_px * math.sqrt(2.0) / max(side, 1.0)
         sig_d = sig_z / max(abs(denom), 0.1)
         if fit.rms > cfg.max_plane_rms_m + 2.0 * sig_z:
-            reason = f"depth not flat on the tag (rms {fit.rms * 1000:.0f} mm)"
+            reason = f"depth not flat on the tag: rms {fit.rms * 1000:.0f} mm"
         elif abs(r_depth - r_corner) > cfg.range_sigmas * math.hypot(sig_c, sig_d) + (
             cfg.range_floor_m
         ):
-            reason = f"depth range {r_depth:.2f} m disagrees with the tag's size ({r_corner:.2f} m)"
+            reason = (
+                f"depth range disagrees with the tag's size: {r_depth:.2f} m against "
+                f"{r_corner:.2f} m"
+            )
         else:
             w_c, w_d = 1.0 / sig_c**2, 1.0 / sig_d**2
             r = (w_c * r_corner + w_d * r_depth) / (w_c + w_d)
@@ -306,9 +319,9 @@ def detect_tags(
         T, reason = _measure(corners, depth, K, tag_size_m, cfg)
         angle = view_angle_deg(T)
         if side < cfg.min_side_px:
-            reason = f"too small ({side:.1f} px < {cfg.min_side_px:.0f} px)"
+            reason = f"too small: {side:.1f} px < {cfg.min_side_px:.0f} px"
         elif angle > cfg.max_view_angle_deg:
-            reason = f"seen too edge-on ({angle:.0f} deg > {cfg.max_view_angle_deg:.0f} deg)"
+            reason = f"seen too edge-on: {angle:.0f} deg > {cfg.max_view_angle_deg:.0f} deg"
         out.append(
             TagDetection(tag_id, corners, T, float(np.linalg.norm(T[:3, 3])), angle, side, reason)
         )

@@ -181,7 +181,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 def add_eval_tag(commands: Commands, name: str, help_text: str) -> argparse.ArgumentParser:
     """`eval tag`: the station's tag seen by the simulated D435 (`perception.tag_eval`)."""
     p = commands.add_parser(name, help=help_text, description=help_text)
-    p.add_argument("--per-cell", type=count(1000), default=4, help="draws per range x angle cell")
+    p.add_argument("--per-cell", type=count(1000), default=8, help="draws per range x angle cell")
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument(
         "--width", type=number(64, 1920, integer=True), default=320, help="image width [px]"

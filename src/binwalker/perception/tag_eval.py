@@ -47,7 +47,7 @@ class TagEvalConfig:
     (the mission's perception frames are 320 x 240). occluder: a box hiding the tag from
     the camera (a check that the figures come from the images)."""
 
-    per_cell: int = 4
+    per_cell: int = 8
     seed: int = 0
     width: int = 320
     height: int = 240

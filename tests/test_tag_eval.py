@@ -60,6 +60,7 @@ def test_hidden_tag_gives_no_fixes() -> None:
         frame = cam.capture(data)
         cam.close()
         dets = detect_tags(frame.rgb, frame.depth, frame.K, STATION_TAG_SIZE_M)
+        dets = [d for d in dets if d.tag_id == STATION_TAG_ID]  # the wall's other tags edge-on
         assert bool(dets) is not hidden
         for d in dets:
             loc.fix(d, d.tag_id, np.eye(4), 0.0)

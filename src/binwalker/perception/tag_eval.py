@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -175,7 +176,8 @@ def _p90(xs: list[float]) -> float | None:
 
 
 def run_draws(cfg: TagEvalConfig) -> list[dict]:
-    """One record per draw: range, angle, whether detected, errors, the rejection reason."""
+    """One record per draw: range, angle, whether detected, errors, the rejection reason,
+    the time `detect_tags` took [ms]."""
     model, T_tag = _tag_scene(cfg)
     data = mujoco.MjData(model)
     cam = SimulatedD435(
@@ -188,9 +190,16 @@ def run_draws(cfg: TagEvalConfig) -> list[dict]:
             mujoco.mj_forward(model, data)
             frame = cam.capture(data)
             T_true = invert_transform(frame.T_world_cam) @ T_tag
-            dets = [d for d in detect_tags(frame.rgb, frame.depth, frame.K, STATION_TAG_SIZE_M)]
+            t0 = time.perf_counter()
+            dets = detect_tags(frame.rgb, frame.depth, frame.K, STATION_TAG_SIZE_M)
+            ms = 1000.0 * (time.perf_counter() - t0)
             mine = [d for d in dets if d.tag_id == STATION_TAG_ID]
-            rec = {"range_m": draw.range_m, "angle_deg": draw.angle_deg, "detected": False}
+            rec = {
+                "range_m": draw.range_m,
+                "angle_deg": draw.angle_deg,
+                "detected": False,
+                "detect_ms": ms,
+            }
             if mine and mine[0].usable:
                 dp, da = pose_errors(mine[0].T_cam_tag, T_true)
                 rec.update(detected=True, position_error_mm=dp, angle_error_deg=da)
@@ -272,6 +281,8 @@ def summarise(records: list[dict]) -> dict:
             _bin_label(ANGLE_EDGES, j, " deg"): _median(ang_by_angle[j]) for j in range(na)
         },
         "rejected": rejected,
+        "detect_ms_median": _median([r["detect_ms"] for r in records]),
+        "detect_ms_p90": _p90([r["detect_ms"] for r in records]),
     }
 
 

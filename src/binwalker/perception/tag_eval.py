@@ -4,10 +4,11 @@ The station (box and tag, as the scene builds it) stands on a ground plane; a fr
 with the onboard D435's intrinsics and noise model (`SimulatedD435`, colour effects on) is
 placed on a seeded grid of range (camera to tag centre) x off-axis angle (tag normal to the
 line of sight) cells, a few draws per cell: camera height from the tag's centre (0.10 m) to
-1.0 m, the tag anywhere in the central 60 % of the image, roll within +-3 deg. Each frame
-runs `detect_tags`; a draw counts as detected when the station's tag is decoded and usable.
-Errors compare the measured T_cam_tag with the true one: position error [mm] (distance
-between the centres) and angle error [deg] (the angle of R_true^T R_est).
+1.0 m, the tag anywhere in the central 60 % of the image with its plate inside the frame,
+roll within +-3 deg. Each frame runs `detect_tags`; a draw counts as detected when the
+station's tag is decoded and usable. Errors compare the measured T_cam_tag with the true one:
+position error [mm] (distance between the centres) and angle error [deg] (the angle of
+R_true^T R_est).
 
 `mounted` puts the whole robot standing in front of the tag, head-on, at increasing distances:
 the camera's fixed 30 deg pitch decides where the tag is in the frame at all.
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
+import time
 from dataclasses import dataclass
 
 import cv2
@@ -27,7 +29,12 @@ from binwalker.perception.d435 import D435Config, SimulatedD435, invert_transfor
 from binwalker.perception.tags import detect_tags
 from binwalker.robot import constants as C
 from binwalker.robot.camera import R_MJCAM_TO_OPTICAL, CameraIntrinsics
-from binwalker.world.fiducials import STATION_TAG_ID, STATION_TAG_SIZE_M, station_tag_pose
+from binwalker.world.fiducials import (
+    STATION_TAG_ID,
+    STATION_TAG_SIZE_M,
+    plate_half,
+    station_tag_pose,
+)
 from binwalker.world.scene import Pose2D, add_station
 
 RANGE_EDGES = (0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.5, 4.0)  # [m]
@@ -41,7 +48,7 @@ class TagEvalConfig:
     (the mission's perception frames are 320 x 240). occluder: a box hiding the tag from
     the camera (a check that the figures come from the images)."""
 
-    per_cell: int = 4
+    per_cell: int = 8
     seed: int = 0
     width: int = 320
     height: int = 240
@@ -125,8 +132,12 @@ def draw_poses(cfg: TagEvalConfig, T_world_tag: np.ndarray, K: np.ndarray) -> li
                 p_cam = p_tag + r * (R_tag @ d_tag)
                 R = look_at(p_cam, p_tag, math.radians(float(rng.uniform(-3, 3))))
                 # turn the camera so the tag lands at a random pixel in the central 60 %
-                du = rng.uniform(-0.3, 0.3) * cfg.width / K[0, 0]
-                dv = rng.uniform(-0.3, 0.3) * cfg.height / K[1, 1]
+                # (with the whole plate and a margin in the frame)
+                half_px = 0.6 * plate_half(STATION_TAG_SIZE_M) * 2 * K[0, 0] / r
+                su = max(0.0, min(0.3 * cfg.width, cfg.width / 2 - half_px))
+                sv = max(0.0, min(0.3 * cfg.height, cfg.height / 2 - half_px))
+                du = rng.uniform(-su, su) / K[0, 0]
+                dv = rng.uniform(-sv, sv) / K[1, 1]
                 R = R @ _turn_z_onto(np.array([du, dv, 1.0])).T
                 T = np.eye(4)
                 T[:3, :3], T[:3, 3] = R, p_cam
@@ -165,7 +176,8 @@ def _p90(xs: list[float]) -> float | None:
 
 
 def run_draws(cfg: TagEvalConfig) -> list[dict]:
-    """One record per draw: range, angle, whether detected, errors, the rejection reason."""
+    """One record per draw: range, angle, whether detected, errors, the rejection reason,
+    the time `detect_tags` took [ms]."""
     model, T_tag = _tag_scene(cfg)
     data = mujoco.MjData(model)
     cam = SimulatedD435(
@@ -178,9 +190,16 @@ def run_draws(cfg: TagEvalConfig) -> list[dict]:
             mujoco.mj_forward(model, data)
             frame = cam.capture(data)
             T_true = invert_transform(frame.T_world_cam) @ T_tag
-            dets = [d for d in detect_tags(frame.rgb, frame.depth, frame.K, STATION_TAG_SIZE_M)]
+            t0 = time.perf_counter()
+            dets = detect_tags(frame.rgb, frame.depth, frame.K, STATION_TAG_SIZE_M)
+            ms = 1000.0 * (time.perf_counter() - t0)
             mine = [d for d in dets if d.tag_id == STATION_TAG_ID]
-            rec = {"range_m": draw.range_m, "angle_deg": draw.angle_deg, "detected": False}
+            rec = {
+                "range_m": draw.range_m,
+                "angle_deg": draw.angle_deg,
+                "detected": False,
+                "detect_ms": ms,
+            }
             if mine and mine[0].usable:
                 dp, da = pose_errors(mine[0].T_cam_tag, T_true)
                 rec.update(detected=True, position_error_mm=dp, angle_error_deg=da)
@@ -190,6 +209,17 @@ def run_draws(cfg: TagEvalConfig) -> list[dict]:
     finally:
         cam.close()
     return records
+
+
+def _max_range(rates: np.ndarray) -> float:
+    """The upper edge of the farthest range bin such that it and every nearer one have a
+    detection rate of at least RATE_BAR [m] (0 when the nearest bin has not)."""
+    out = 0.0
+    for i, rate in enumerate(rates):
+        if rate < RATE_BAR:
+            break
+        out = RANGE_EDGES[i + 1]
+    return out
 
 
 def summarise(records: list[dict]) -> dict:
@@ -208,15 +238,11 @@ def summarise(records: list[dict]) -> dict:
             pos_by_angle[j].append(rec["position_error_mm"])
             ang_by_angle[j].append(rec["angle_error_deg"])
         if "reason" in rec:
-            key = rec["reason"].split(" (")[0].split(" 0")[0].split(" 1")[0]
+            key = rec["reason"].split(":")[0]
             rejected[key] = rejected.get(key, 0) + 1
     rate_r = hit.sum(axis=1) / np.maximum(tot.sum(axis=1), 1)
     rate_a = hit.sum(axis=0) / np.maximum(tot.sum(axis=0), 1)
-    max_range = 0.0
-    for i in range(nr):
-        if rate_r[i] < RATE_BAR:
-            break
-        max_range = RANGE_EDGES[i + 1]
+    max_range = _max_range(rate_r)
     pos = [x for xs in pos_by_angle for x in xs]
     ang = [x for xs in ang_by_angle for x in xs]
     return {
@@ -235,9 +261,14 @@ def summarise(records: list[dict]) -> dict:
             for i in range(nr)
         },
         "max_detection_range_m": max_range,
+        "max_detection_range_m_by_angle": {
+            _bin_label(ANGLE_EDGES, j, " deg"): _max_range(hit[:, j] / np.maximum(tot[:, j], 1))
+            for j in range(na)
+        },
         "max_detection_range_definition": (
             f"upper edge of the farthest range bin such that it and every nearer bin have a "
-            f"detection rate >= {RATE_BAR} over all off-axis angles 0-60 deg"
+            f"detection rate >= {RATE_BAR} over all off-axis angles 0-60 deg (by_angle: "
+            "the same within each angle bin)"
         ),
         "position_error_mm_median_within_2m": _median(pos),
         "position_error_mm_p90_within_2m": _p90(pos),
@@ -250,6 +281,8 @@ def summarise(records: list[dict]) -> dict:
             _bin_label(ANGLE_EDGES, j, " deg"): _median(ang_by_angle[j]) for j in range(na)
         },
         "rejected": rejected,
+        "detect_ms_median": _median([r["detect_ms"] for r in records]),
+        "detect_ms_p90": _p90([r["detect_ms"] for r in records]),
     }
 
 
@@ -292,3 +325,19 @@ def mounted_sweep(cfg: TagEvalConfig) -> dict:
         "mounted_nearest_m": min(seen) if seen else None,
         "mounted_farthest_m": max(seen) if seen else None,
     }
+
+
+def evaluate_tags(cfg: TagEvalConfig, mounted: bool = True) -> dict:
+    """`eval tag`: the grid's figures (`summarise`), the mounted sweep, and what was run."""
+    report = {
+        "resolution": [cfg.width, cfg.height],
+        "tag_size_m": STATION_TAG_SIZE_M,
+        "tag_id": STATION_TAG_ID,
+        "per_cell": cfg.per_cell,
+        "seed": cfg.seed,
+        "tag_hidden": cfg.occluder,
+    }
+    report |= summarise(run_draws(cfg))
+    if mounted:
+        report |= mounted_sweep(cfg)
+    return report

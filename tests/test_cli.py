@@ -245,7 +245,7 @@ def test_benchmark_sums_its_scenarios_and_prints_one_line_per_suite(monkeypatch,
     from binwalker.mission import benchmark as bm
 
     def reports(jobs, n_jobs, ray=None):
-        assert n_jobs == 3 and [j[1:] for j in jobs] == [("gt", None)] * 2
+        assert n_jobs == 3 and [j[1:] for j in jobs] == [("gt", None, "truth")] * 2
         yield _fake_report(jobs[0][0].name, 1, 12.0, 1.25)
         yield _fake_report(jobs[1][0].name, 0, None, 2.5)
 

@@ -78,9 +78,8 @@ class EvalConfig:
     pose_edge: bool = False
     # pose envelope while walking [m] (LocomotionPolicy(walking_hip_rise=...)); None: none
     walking_hip_rise: float | None = WALKING_HIP_RISE_M
-    # what the policy observes: "estimator" (the robot's simulated sensors and its state
-    # estimator, `estimation.onboard`, updated every physics step) or "truth" (the simulator's
-    # state). Tracking errors and falls are always measured on the truth
+    # what the policy observes: "estimator" (`estimation.onboard`) or "truth" (the simulator's
+    # state); tracking errors and falls are measured on the truth either way
     state: str = "truth"
     seed: int = 0
 

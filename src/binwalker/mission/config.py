@@ -157,7 +157,7 @@ class StationConfig:
     # the robot looks at a station tag from `tag_view_m` in front of it, `tag_look_s` per view
     fix_walk_m: float = 3.0
     locate_within_m: float = 3.0
-    tag_view_m: float = 1.3
+    tag_view_m: float = 1.0
     tag_look_s: float = 4.0
     turn_cost_m: float = 1.0  # choosing the unloading side: a radian of turning costs this much
     no_straight_cost_m: float = 3.0  # and a side with no straight approach this much more

@@ -8,9 +8,9 @@ image, its printed face turned to the camera, from the believed pose), and if so
 frame (`observe_frame`): `perception.tags.detect_tags` on the colour image with the aligned
 depth, then one `Localiser.fix` per usable detection of a tag on the map.
 
-`localised(max_walk_m)`: the correction rests on a fix taken within the last `max_walk_m` of
-odometry, and the applied correction has caught up with the target. The mission unloads only
-then (a drift of 0.6 % of the distance walked would miss the box after a few tens of metres).
+`fix_walk_m()`: the odometry distance since the last accepted fix (the mission unloads only
+within `StationConfig.fix_walk_m` of one: a drift of 0.6 % of the distance walked would miss
+the box after a few tens of metres).
 """
 
 from __future__ import annotations
@@ -130,15 +130,15 @@ class TagLocaliser:
         return float(np.linalg.norm((p - last)[:2]))
 
     def fix_walk_m(self) -> float | None:
-        """`walked_since_fix` once the applied correction has caught up with the fixes (None
-        before the first fix and while it slews): `Proprio.fix_walk_m`."""
-        walked = self.walked_since_fix()
-        return walked if walked is not None and self.caught_up() else None
+        """`walked_since_fix`: `Proprio.fix_walk_m`. The applied correction follows a fix
+        within a fraction of a second (`LocaliserConfig.rate_m_s`), well before the walk on
+        to the unloading pose ends."""
+        return self.walked_since_fix()
 
     def localised(self, max_walk_m: float) -> bool:
         """A fix within the last `max_walk_m` of odometry, the correction caught up."""
         walked = self.fix_walk_m()
-        return walked is not None and walked <= max_walk_m
+        return walked is not None and walked <= max_walk_m and self.caught_up()
 
     def caught_up(self) -> bool:
         """The applied correction within `CAUGHT_UP_M` and 0.01 rad of the target's."""

@@ -138,7 +138,7 @@ class Proprio:
     p_world (3,) base position [m]; yaw, roll, pitch [rad]; tilt: angle of the base z axis from
     vertical [rad]; q_arm (6,), q_gripper [rad]; ground_z: ground height under the base [m]
     from the prior map (0 on flat ground); fix_walk_m: the distance walked [m] since the pose
-    was last fixed against the map (a tag), the correction caught up; 0 when the pose is
+    was last fixed against the map (a tag); 0 when the pose is
     known exactly (the simulator's truth), None when it rests on odometry alone.
     """
 

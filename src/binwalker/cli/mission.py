@@ -31,9 +31,9 @@ def add_state(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--state",
         choices=STATE_SOURCES,
-        default="truth",
-        help="what the robot knows of its own state: its sensors and state estimator "
-        "(the policy's velocities, the mission's pose by odometry) or the simulator's truth",
+        default="estimator",
+        help="what the robot knows of its own state: its sensors, state estimator and tag "
+        "fixes (default; the policy's velocities, the mission's pose) or the simulator's truth",
     )
 
 

@@ -105,7 +105,7 @@ def benchmark(
     jobs: int = 1,
     on_report: Callable[[str, Scenario, dict[str, Any]], None] | None = None,
     ray: str | None = None,
-    state: str = "truth",
+    state: str = "estimator",
 ) -> dict[str, Any]:
     """Run the shipped suites; per suite: items_success_rate (collected and unloaded),
     cycle_time_s_mean, scenarios, plus totals and one row per scenario. `jobs` scenarios run

@@ -19,7 +19,7 @@ def run_demo(
     policy_dir: str | None = None,
     collect: int | None = DEMO_COLLECT,
     outputs: Outputs | None = None,
-    state: str = "truth",
+    state: str = "estimator",
 ) -> tuple[Path, dict[str, Any], list[Path]]:
     """The built-in picnic scenario (three bottles, unloading), headless, with progress on
     stderr; writes report.json, scenario.yaml, demo.mp4 and map.png into a new run folder

@@ -38,7 +38,7 @@ class RunRequest:
     progress: bool = True  # transitions on stderr while it runs
     policy: str | None = None  # locomotion policy folder
     collect: int | None = None  # end the search once this many items are collected
-    state: str = "truth"  # what the robot knows of its own state: "estimator" or "truth"
+    state: str = "estimator"  # what the robot knows of its own state: "estimator" or "truth"
 
 
 def load_scenario(arg: str) -> Scenario:

@@ -89,7 +89,7 @@ def benchmark_recorded(
     policy_dir: str | None = None,
     jobs: int = 1,
     ray: str | None = None,
-    state: str = "truth",
+    state: str = "estimator",
 ) -> tuple[dict[str, Any], list[Path]]:
     """`benchmark.benchmark` with a bar over the scenarios (`out.bars`; else one line per
     scenario as it ends) and, in `out.folder`, report.json and benchmark.png. `ray`: the Ray

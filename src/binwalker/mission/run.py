@@ -55,7 +55,7 @@ class RunOptions:
     policy_dir: str | None = None  # locomotion policy folder (default: the shipped one)
     # what the robot knows of its own state: "estimator" (its sensors and state estimator:
     # the policy's velocities and the mission's pose) or "truth" (the simulator's)
-    state: str = "truth"
+    state: str = "estimator"
     mission: MissionConfig = field(default_factory=MissionConfig)
     # injected subsystems or a factory scene -> Subsystems (tests); default: adapters.make_all
     subsystems: Subsystems | Callable[[Scene], Subsystems] | None = None

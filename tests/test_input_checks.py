@@ -106,7 +106,7 @@ def test_questionable_layouts_run_with_warnings() -> None:
     under = scn.parse(_edited(lambda d: d["litter"][0].update(x=2.0, y=2.0)))
     assert any("under `obstacles[0]`" in w for w in under.warnings)
     far = scn.parse(_edited(lambda d: d["litter"][0].update(x=-6.0, y=0.0)))
-    assert any("outside the searched area" in w for w in far.warnings)
+    assert any("lies outside the area" in w for w in far.warnings)
     assert scn.parse(GOOD).warnings == ()
 
 

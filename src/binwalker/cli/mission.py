@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from binwalker.cli import views
 from binwalker.cli.common import (
@@ -105,6 +106,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     except (ScenarioError, RunSetupError) as exc:
         return error(str(exc))
+    print(scenario.search_area.describe(), file=sys.stderr, flush=True)
     out = views.outputs(args, prefix=scenario.name.replace("/", "_"))
     report, files = run_recorded(scenario, opts, out)
     if args.json:

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from binwalker.mission.area import Area
 from binwalker.mission.planning import (
     Footprint,
     OccupancyGrid,
@@ -119,36 +120,21 @@ def servo_to_item(
     return Twist(vx, vy, wz)
 
 
-def search_area(
-    prints: Sequence[Footprint],
-    bounds: tuple[float, float, float, float],
-    start: tuple[float, float],
-    margin: float = 0.8,
-) -> tuple[float, float, float, float]:
-    """The area to search (xmin, xmax, ymin, ymax) [m]: the bounding box of the map's objects
-    and the start grown by `margin`, inside `bounds` less 0.6 m."""
-    px = [start[0]] + [p.x for p in prints]
-    py = [start[1]] + [p.y for p in prints]
-    bx0, bx1, by0, by1 = bounds
-    return (
-        max(bx0 + 0.6, min(px) - margin),
-        min(bx1 - 0.6, max(px) + margin),
-        max(by0 + 0.6, min(py) - margin),
-        min(by1 - 0.6, max(py) + margin),
-    )
-
-
 class Coverage:
-    """Which ground cells of the search area the camera has looked at.
+    """Which ground cells of the area to clean the camera has looked at.
 
-    Cells of `res` [m] over `area`; `candidate` marks cells where litter could lie (outside
-    every footprint by `clearance` [m]); `mark_view` marks the cells inside the camera's ground
-    footprint seen from a base pose (ranges `r_min`..`r_max` [m] from the base, within
-    `half_fov` [rad] of the heading: the D435's usable ground at the nominal height)."""
+    Cells of `res` [m] over the bounding box of `area` (an `Area`, or a rectangle xmin, xmax,
+    ymin, ymax [m]); `candidate` marks cells where litter could lie: centre inside the area
+    and outside every footprint by `clearance` [m] (the area's free ground). `mark_view` marks
+    the cells inside the camera's ground footprint seen from a base pose (ranges
+    `r_min`..`r_max` [m] from the base, within `half_fov` [rad] of the heading: the D435's
+    usable ground at the nominal height) in `seen` (what the search counts as looked at; it
+    also gives up unreachable views and forgets ground to look again) and in `looked` (the
+    camera's frames only: `coverage()`)."""
 
     def __init__(
         self,
-        area: tuple[float, float, float, float],
+        area: Area | tuple[float, float, float, float],
         prints: Sequence[Footprint],
         res: float = 0.25,
         clearance: float = 0.05,
@@ -156,7 +142,8 @@ class Coverage:
         r_max: float = 2.2,
         half_fov: float = 0.42,
     ) -> None:
-        xmin, xmax, ymin, ymax = area
+        self.area = area if isinstance(area, Area) else Area.rectangle(area, "scenario")
+        xmin, xmax, ymin, ymax = self.area.bounds
         self.res = res
         self.xs = xmin + res * (np.arange(int(np.ceil((xmax - xmin) / res)) + 1))
         self.ys = ymin + res * (np.arange(int(np.ceil((ymax - ymin) / res)) + 1))
@@ -164,8 +151,9 @@ class Coverage:
         dist = np.full(self.px.shape, np.inf)
         for fp in prints:
             dist = np.minimum(dist, fp.signed_distance(self.px, self.py))
-        self.candidate = dist > clearance
+        self.candidate = (dist > clearance) & self.area.contains(self.px, self.py)
         self.seen = np.zeros(self.px.shape, bool)
+        self.looked = np.zeros(self.px.shape, bool)
         self.r_min, self.r_max, self.half_fov = r_min, r_max, half_fov
 
     def view(self, x: float, y: float, yaw: float) -> np.ndarray:
@@ -177,7 +165,10 @@ class Coverage:
         return (r >= self.r_min) & (r <= self.r_max) & (np.abs(bearing) <= self.half_fov)
 
     def mark_view(self, x: float, y: float, yaw: float) -> None:
-        self.seen |= self.view(x, y, yaw)
+        """The camera looked from base pose (x, y, yaw) (a frame went to perception)."""
+        cells = self.view(x, y, yaw)
+        self.seen |= cells
+        self.looked |= cells
 
     def forget(self, x: float, y: float, radius: float) -> None:
         """Count the cells within `radius` [m] of (x, y) as not looked at."""
@@ -188,8 +179,15 @@ class Coverage:
         return self.candidate & ~self.seen
 
     def fraction_seen(self) -> float:
+        """Share of the candidate cells the search counts as looked at (1: none left)."""
         n = int(self.candidate.sum())
         return 1.0 if n == 0 else float((self.candidate & self.seen).sum()) / n
+
+    def coverage(self) -> float | None:
+        """Share of the area's free ground (candidate cells) inside the camera's ground
+        footprint at some perception frame (0: no frame; None: the area has no free ground)."""
+        n = int(self.candidate.sum())
+        return None if n == 0 else float((self.candidate & self.looked).sum()) / n
 
 
 @dataclass(frozen=True)
@@ -213,14 +211,14 @@ class ViewPlanner:
     """Next-best-view search over a `Coverage` map.
 
     Viewpoints are the free nodes of a lattice (`spacing` [m], robot centres on the inflated
-    `grid`) times `headings` directions; each view covers the cells of the camera's ground
-    footprint from there. The next view maximises the unseen candidate cells it shows per
-    second of getting there: the lattice path length (all pairs, on the 8-connected lattice
-    whose edges are free straight lines) at `speed`, the turn toward the first leg while
-    walking at `turn_rate`, the turn onto the view's heading in place at `turn_in_place_rate`,
-    and `overhead_s`. A fixed sweep walked its rows end to end, turned at each row's end and
-    walked back past tables it had already seen; this picks whatever is still unseen and
-    cheap to look at, and says when nothing is left (`next_view` returns None)."""
+    `grid`) inside the coverage's area, times `headings` directions; each view covers the cells
+    of the camera's ground footprint from there. The next view maximises the unseen candidate
+    cells it shows per second of getting there: the lattice path length (all pairs, on the
+    8-connected lattice whose edges are free straight lines) at `speed`, the turn toward the
+    first leg while walking at `turn_rate`, the turn onto the view's heading in place at
+    `turn_in_place_rate`, and `overhead_s`. A fixed sweep walked its rows end to end, turned at
+    each row's end and walked back past tables it had already seen; this picks whatever is still
+    unseen and cheap to look at, and says when nothing is left (`next_view` returns None)."""
 
     def __init__(
         self,
@@ -246,7 +244,7 @@ class ViewPlanner:
             (float(x), float(y))
             for y in np.arange(y0, y1 + 1e-9, spacing)
             for x in np.arange(x0, x1 + 1e-9, spacing)
-            if grid.is_free(float(x), float(y))
+            if grid.is_free(float(x), float(y)) and coverage.area.contains(float(x), float(y))
         ]
         self.nodes = np.array(pts, float).reshape(-1, 2)
         n = len(self.nodes)

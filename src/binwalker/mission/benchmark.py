@@ -18,6 +18,9 @@ ROW_FIELDS = (
     "collected",
     "unloaded",
     "total",
+    "items_outside_area",
+    "area_m2",
+    "coverage",
     "falls",
     "stand_ups",
     "sim_time_s",
@@ -69,10 +72,15 @@ def benchmark_row(rep: dict[str, Any]) -> dict[str, Any]:
 def suite_totals(
     scenarios: list[Scenario], rows: list[dict[str, Any]], reps: list[dict[str, Any]]
 ) -> dict[str, Any]:
-    """A suite's summary from its scenarios' reports (`rows`: their benchmark rows)."""
-    success = sum(rep["success"] for rep in reps)
-    collected = sum(rep["collected"] for rep in reps)
-    total = sum(rep["total"] for rep in reps)
+    """A suite's summary from its scenarios' reports (`rows`: their benchmark rows). The rates
+    count the items placed inside the area to clean only (`items_outside_area` are not
+    looked for); `coverage_mean` is the mean of the runs' `coverage`."""
+    outside = [i for rep in reps for i in rep["items"] if not i.get("in_area", True)]
+    out_success = sum(bool(i["collected"]) and i["failure"] is None for i in outside)
+    success = sum(rep["success"] for rep in reps) - out_success
+    collected = sum(rep["collected"] for rep in reps) - sum(bool(i["collected"]) for i in outside)
+    total = sum(rep["total"] for rep in reps) - len(outside)
+    covered = [rep["coverage"] for rep in reps if rep["coverage"] is not None]
     cycles = [
         i["cycle_time_s"] for rep in reps for i in rep["items"] if i["cycle_time_s"] is not None
     ]
@@ -83,9 +91,11 @@ def suite_totals(
     notes = {note for rep in reps for note in rep["notes"]}
     return {
         "scenarios": len(scenarios),
-        "items": total,
+        "items": total + len(outside),
+        "items_outside_area": len(outside),
         "items_success_rate": success / total if total else None,
         "items_collected_rate": collected / total if total else None,
+        "coverage_mean": round(sum(covered) / len(covered), 4) if covered else None,
         "cycle_time_s_mean": sum(cycles) / len(cycles) if cycles else None,
         "falls": sum(rep["falls"] for rep in reps),
         "stand_ups": sum(rep["stand_ups"] for rep in reps),
@@ -106,8 +116,9 @@ def benchmark(
     on_report: Callable[[str, Scenario, dict[str, Any]], None] | None = None,
     ray: str | None = None,
 ) -> dict[str, Any]:
-    """Run the shipped suites; per suite: items_success_rate (collected and unloaded),
-    cycle_time_s_mean, scenarios, plus totals and one row per scenario. `jobs` scenarios run
+    """Run the shipped suites; per suite: items_success_rate (collected and unloaded, of the
+    items inside the area to clean), cycle_time_s_mean, coverage_mean, scenarios, plus totals
+    and one row per scenario (with its area_m2, coverage, items_outside_area). `jobs` scenarios run
     at a time, each in its own process (simulated time is unaffected; wall times per
     scenario grow when the processes share cores). `progress`: one line per scenario on
     stderr as it ends; `on_report(suite, scenario, report)` is called then too. `ray`: run

@@ -55,13 +55,16 @@ class TrackingConfig:
     # a target that should be in the camera's view but was not seen for this long is lost
     detection_lost_s: float = 6.0
     max_losses: int = 3  # losses of one target before the item is given up
+    # a track whose estimate lies farther than this [m] outside the area to clean is never
+    # picked (nor looked for again): litter outside the area is left where it lies
+    area_tolerance_m: float = 0.1
 
 
 @dataclass(frozen=True)
 class SearchConfig:
-    """Looking for litter: the area, the next-best-view planner, when the search ends."""
+    """Looking for litter: the next-best-view planner, when the search ends (the area it
+    covers is the map's, `MapInfo.search_area`)."""
 
-    margin: float = 0.8  # search area: bounding box of the map's objects grown by this [m]
     # how many items the operator asks for (`binwalker run --collect N`, the demo's three
     # bottles): once that many are in the cabinet or unloaded, the search ends (then the
     # unloading, then done). None: the search covers the whole area, as in the benchmarks

@@ -33,9 +33,11 @@ def run_demo(
 
     sc = scn.builtin("demo_picnic")
     if seed != 0:
-        sc = Scenario(f"demo_picnic_seed{seed}", sc.time_limit_s, picnic_config(seed))
+        # the same layout (and area), other bottles
+        sc = Scenario(f"demo_picnic_seed{seed}", sc.time_limit_s, picnic_config(seed), area=sc.area)
     run_dir = new_folder(out, "demo")
     print(f"demo: scenario {sc.name}, run folder {run_dir}", file=sys.stderr, flush=True)
+    print(sc.search_area.describe(), file=sys.stderr, flush=True)
     opts = RunOptions(
         video=run_dir / "demo.mp4",
         camera_period_s=0.1,  # 10 Hz: the low end of the camera rate, for wall time

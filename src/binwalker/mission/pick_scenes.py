@@ -15,9 +15,10 @@ same `Scenario`, which passes the site checks with no warning. World frame throu
   it: `ramp_mask`), its axis along the fall line within `FALL_LINE_YAW_RAD` (across it, a
   round item rolls away); every other trial lies on open ground.
 - The station stands 1.6-2.6 m beyond the item (2.4-3.4 m on a slope trial, where its level
-  pad would flatten the ramp), within 1 rad of the item's bearing, so the
-  searched area (the map's bounding box grown by `SearchConfig.margin`) holds the item and the
-  mission's loading and deadline logic run as deployed.
+  pad would flatten the ramp), within 1 rad of the item's bearing, so the default area
+  (`mission.area.default_area`: the start, obstacle and station grown by 0.8 m) holds the item
+  and the mission's loading and deadline logic run as deployed. The scenario states that
+  rectangle as its `area`.
 - The layout depends on the seed and the terrain only: trials of different litter types
   with the same seed share it (paired comparisons across types).
 
@@ -35,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from binwalker.mission.area import Area, default_area
 from binwalker.mission.planning.grid import FOOTPRINT_HALF, Footprint
 from binwalker.mission.scenario import Scenario
 from binwalker.mission.site_checks import GROUND_PART_Z, check_site
@@ -111,7 +113,9 @@ def pick_scenario(
         raise ValueError(f"seed must be >= 0, got {seed}")
     lay = pick_layout(seed, terrain)
     cfg = _scene(lay, terrain, litter_type)
-    return Scenario(scenario_name(seed, terrain, litter_type), float(time_limit_s), cfg)
+    rect = default_area(cfg.obstacles, cfg.station, cfg.robot)
+    area = Area(rect.vertices, "scenario")
+    return Scenario(scenario_name(seed, terrain, litter_type), float(time_limit_s), cfg, area=area)
 
 
 @lru_cache(maxsize=1024)

@@ -1,4 +1,5 @@
-"""The robot's prior map of a site: obstacle footprints, the station, bounds and elevation.
+"""The robot's prior map of a site: obstacle footprints, the station, bounds, elevation and
+the area to clean (`mission.area`).
 
 The mission plans on this map only; it never holds the litter's true poses. World frame:
 x, y [m], yaw [rad].
@@ -9,14 +10,20 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
+from binwalker.mission.area import Area, default_area
 from binwalker.mission.planning import Footprint, footprints
 from binwalker.world.scene import Obstacle, Pose2D
 from binwalker.world.terrain import Heightfield
 
+# The map reaches this far [m] beyond the area to clean: the planner's grid marks its border
+# cells occupied, and the walk grid inflates them by 0.55 m (`NavigationConfig.inflation`).
+AREA_BORDER_M = 0.7
+
 
 @dataclass(frozen=True)
 class MapInfo:
-    """The robot's prior map: footprints of obstacles (and station), station pose, bounds."""
+    """The robot's prior map: footprints of obstacles (and station), station pose, bounds,
+    and the area the mission cleans (`area`; None: `area.default_area` of the map)."""
 
     footprints: tuple[Footprint, ...]
     station: Pose2D | None
@@ -25,6 +32,14 @@ class MapInfo:
     # the site's elevation map (rough ground), as a robot that surveyed the site has it; the
     # planner keeps clear of its step edges (`NavigationConfig.step_margin`); None: flat
     elevation: Heightfield | None = None
+    area: Area | None = None
+
+    @property
+    def search_area(self) -> Area:
+        """The area to clean: `area`, or the default of the map's objects and start."""
+        if self.area is not None:
+            return self.area
+        return default_area(self.footprints, None, self.start)
 
     def is_station(self, fp: Footprint) -> bool:
         """Whether footprint `fp` is the station box's (centred on the station pose)."""
@@ -38,11 +53,18 @@ def map_from_scene(
     robot: Pose2D,
     margin: float = 1.5,
     elevation: Heightfield | None = None,
+    area: Area | None = None,
 ) -> MapInfo:
-    """The prior map of a scenario: obstacles, station and ground elevation (never litter);
-    the bounds enclose every footprint and the robot's start, grown by `margin` [m]."""
+    """The prior map of a scenario: obstacles, station, ground elevation and the area to clean
+    (`area`; None: `area.default_area`), never litter. The bounds enclose every footprint and
+    the robot's start grown by `margin` [m], and the area grown by `AREA_BORDER_M`."""
     prints = footprints(obstacles, station)
+    area = area or default_area(obstacles, station, robot)
     xs = [robot.x] + [p.x for p in prints]
     ys = [robot.y] + [p.y for p in prints]
-    bounds = (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin)
-    return MapInfo(tuple(prints), station, bounds, robot, elevation)
+    bounds = [min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin]
+    for k, (edge, sign) in enumerate(zip(area.bounds, (-1, 1, -1, 1), strict=True)):
+        grown = edge + sign * AREA_BORDER_M
+        if sign * (grown - bounds[k]) > 1e-6:  # the area reaches beyond: grow the map
+            bounds[k] = grown
+    return MapInfo(tuple(prints), station, tuple(bounds), robot, elevation, area)

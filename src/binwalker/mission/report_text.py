@@ -13,7 +13,9 @@ def run_summary(report: dict[str, Any]) -> str:
         f"unloaded {report['unloaded']}, falls {report['falls']} "
         f"(stood up {report['stand_ups']} times), "
         f"sim {report['sim_time_s']} s, wall {report['wall_time_s']} s, "
-        f"final state {report['final_state']}"
+        f"final state {report['final_state']}",
+        f"area {report['area_m2']} m^2, coverage {report['coverage']} of its free ground, "
+        f"items outside it {report['items_outside_area']}",
     ]
     if report.get("abort_reason"):
         lines.append(f"aborted: {report['abort_reason']}")
@@ -33,7 +35,8 @@ def benchmark_summary(result: dict[str, Any]) -> str:
     for name, r in result.items():
         lines.append(
             f"{name}: items_success_rate={r['items_success_rate']} "
-            f"cycle_time_s_mean={r['cycle_time_s_mean']} scenarios={r['scenarios']}"
+            f"cycle_time_s_mean={r['cycle_time_s_mean']} coverage_mean={r['coverage_mean']} "
+            f"scenarios={r['scenarios']}"
         )
         lines += [f"  note: {note}" for note in r["notes"]]
     return "\n".join(lines)

@@ -130,6 +130,7 @@ def _mission(
         scenario.scene.station,
         scenario.scene.robot,
         elevation=scene.heightfield,
+        area=scenario.area,
     )
     perc_note = subs.perception_reason if subs.perceiver is None else ""
     mission = MissionController(
@@ -256,6 +257,10 @@ def _arm_servo():
     return apply_arm_targets
 
 
+def _rounded(value: float | None, digits: int) -> float | None:
+    return None if value is None else round(value, digits)
+
+
 def build_report(
     scenario: Scenario,
     mission: MissionController,
@@ -264,8 +269,13 @@ def build_report(
     wall_s: float,
     video: Path | None,
 ) -> dict[str, Any]:
+    """The run's report: the items (`scoring.item_reports`) and their counts over all items
+    (`items_outside_area` of them placed outside the area to clean), the area [m^2] and the
+    share of its free ground the camera saw (`coverage`), times, falls, the final state and
+    the transitions."""
     has_station = scenario.scene.station is not None
-    items = item_reports(scorer, mission.tracks, has_station)
+    coverage = mission.search.coverage
+    items = item_reports(scorer, mission.tracks, has_station, area=coverage.area)
     collected = sum(i.collected for i in items)
     unloaded = sum(i.unloaded for i in items)
     success = sum(i.collected and (i.unloaded or not has_station) for i in items)
@@ -279,6 +289,9 @@ def build_report(
         "collected": collected,
         "total": len(items),
         "success": success,
+        "items_outside_area": sum(not i.in_area for i in items),
+        "area_m2": round(coverage.area.m2, 2),
+        "coverage": _rounded(coverage.coverage(), 4),
         "cycle_time_s_mean": float(np.mean(cycles)) if cycles else None,
         "sim_time_s": round(sim_t, 3),
         "wall_time_s": round(wall_s, 2),

@@ -12,6 +12,11 @@ Schema (all poses in the world frame, x/y [m], yaw [rad]):
       - {type: bottle_500ml, x: 1.2, y: 0.1, yaw: 0.5}
     obstacles:                 # list, may be empty
       - {type: bench, x: 0.8, y: 2.6, yaw: 0.0}
+    area: [[-1, -3], [7, -3], [7, 3.5], [-1, 3.5]]   # optional: the polygon to clean
+
+`area` is a simple polygon of at least 3 `[x, y]` vertices [m] (either orientation, non-zero
+area, inside the site bounds). Without it the area is `mission.area.default_area`: the
+bounding box of the start, the obstacles and the station grown by 0.8 m.
 
 Every error names the field (`litter[2].type`) and what is expected.
 """
@@ -28,6 +33,7 @@ import yaml
 
 from binwalker import strict_yaml
 from binwalker.errors import UserError
+from binwalker.mission.area import Area, default_area, polygon_problem
 from binwalker.mission.site_checks import check_site
 from binwalker.world.litter import LITTER_TYPES
 from binwalker.world.scene import (
@@ -39,7 +45,17 @@ from binwalker.world.scene import (
 )
 from binwalker.world.terrain import TERRAINS
 
-_TOP_KEYS = ("name", "seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
+_TOP_KEYS = (
+    "name",
+    "seed",
+    "terrain",
+    "time_limit_s",
+    "robot",
+    "station",
+    "litter",
+    "obstacles",
+    "area",
+)
 _REQUIRED = ("seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
 _POSE_KEYS = ("x", "y", "yaw")
 MAX_TIME_LIMIT_S = 3600.0  # one hour of simulated time
@@ -58,10 +74,17 @@ class Scenario:
     scene: SceneConfig
     # what the layout check found questionable but runnable (`site_checks.check_site`)
     warnings: tuple[str, ...] = ()
+    area: Area | None = None  # the scenario's `area`; None: `default_area` of the scene
 
     @property
     def seed(self) -> int:
         return self.scene.seed
+
+    @property
+    def search_area(self) -> Area:
+        """The area the mission cleans: `area`, or the default of the scene's layout."""
+        s = self.scene
+        return self.area or default_area(s.obstacles, s.station, s.robot)
 
     def to_dict(self) -> dict[str, Any]:
         """The scenario as plain data in the file schema (round-trips through `parse`)."""
@@ -70,7 +93,7 @@ class Scenario:
         def pose(p: Pose2D) -> dict[str, float]:
             return {"x": float(p.x), "y": float(p.y), "yaw": float(p.yaw)}
 
-        return {
+        out = {
             "name": self.name,
             "seed": s.seed,
             "terrain": s.terrain,
@@ -82,6 +105,9 @@ class Scenario:
                 {"type": ob.type, **pose(Pose2D(ob.x, ob.y, ob.yaw))} for ob in s.obstacles
             ],
         }
+        if self.area is not None:
+            out["area"] = self.area.as_lists()
+        return out
 
 
 def _shown(value: Any, limit: int = 60) -> str:
@@ -149,6 +175,23 @@ def _typed_list(
     return out
 
 
+def _area(source: str, value: Any) -> Area:
+    """The `area` key: a simple polygon of `[x, y]` vertices [m] with non-zero area."""
+    if not isinstance(value, list):
+        raise _fail(source, "area", "a list of at least 3 [x, y] vertices [m]", value)
+    pts = []
+    for k, v in enumerate(value):
+        if not isinstance(v, list) or len(v) != 2:
+            raise _fail(source, f"area[{k}]", "an [x, y] pair of numbers [m]", v)
+        pts.append((_number(source, f"area[{k}][0]", v[0]), _number(source, f"area[{k}][1]", v[1])))
+    problem = polygon_problem(pts)
+    if problem is not None:
+        raise ScenarioError(
+            f"scenario {source}: field `area`: expected {problem}, got {_shown(value)}"
+        )
+    return Area(tuple(pts), "scenario")
+
+
 def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -> Scenario:
     """Validate plain data (as loaded by `yaml.safe_load`) and build a `Scenario`."""
     top = _mapping(source, "<top>", data, _TOP_KEYS, _REQUIRED)
@@ -172,6 +215,7 @@ def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -
     station = None if top["station"] is None else _pose(source, "station", top["station"])
     litter = _typed_list(source, "litter", top["litter"], LITTER_TYPES)
     obstacles = _typed_list(source, "obstacles", top["obstacles"], OBSTACLE_TYPES)
+    area = _area(source, top["area"]) if "area" in top else None
     scene = SceneConfig(
         seed=seed,
         terrain=top["terrain"],
@@ -180,11 +224,11 @@ def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -
         obstacles=tuple(Obstacle(t, p.x, p.y, p.yaw) for t, p in obstacles),
         litter=tuple(LitterPlacement(t, p.x, p.y, p.yaw) for t, p in litter),
     )
-    site = check_site(scene)
+    site = check_site(scene, area)
     if site.errors:
         more = f" (and {len(site.errors) - 1} more)" if len(site.errors) > 1 else ""
         raise ScenarioError(f"scenario {source}: {site.errors[0]}{more}")
-    return Scenario(name=name, time_limit_s=time_limit, scene=scene, warnings=site.warnings)
+    return Scenario(name, time_limit, scene, site.warnings, area)
 
 
 def load(path: str | Path) -> Scenario:

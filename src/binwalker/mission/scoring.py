@@ -4,7 +4,8 @@ this): which items entered the cabinet and when, which ended in the station, fal
 An item counts as `collected` once its centre is inside the cabinet's storage box, and as
 `unloaded` when it rests inside the station's box at the end. An item's cycle time is from the
 moment the mission chose it as its target (walking to it after detecting it) to the moment it
-entered the cabinet [s of sim time].
+entered the cabinet [s of sim time]. An item placed outside the area to clean (`in_area`
+false) is not looked for: the benchmark's rates leave it out (`items_outside_area`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import asdict, dataclass
 import mujoco
 import numpy as np
 
+from binwalker.mission.area import Area
 from binwalker.robot import constants as C
 from binwalker.world.litter import litter_ground_truth
 from binwalker.world.scene import STATION_INSIDE_SITE, Scene
@@ -101,13 +103,15 @@ class ItemReport:
     cycle_time_s: float | None
     failure: str | None
     detected: bool
+    in_area: bool = True  # placed inside the area to clean
 
 
 def item_reports(
-    scorer: Scorer, tracks, has_station: bool, match_m: float = 0.35
+    scorer: Scorer, tracks, has_station: bool, match_m: float = 0.35, area: Area | None = None
 ) -> list[ItemReport]:
     """One report per true item; the mission's track for it is the one whose first estimate lies
-    within `match_m` [m] of the item's start position (nearest first)."""
+    within `match_m` [m] of the item's start position (nearest first). `in_area`: the start
+    position lies inside `area` (None: every item does)."""
     used: set[int] = set()
     out = []
     for it in scorer.items:
@@ -134,6 +138,9 @@ def item_reports(
             # collected: what matters is where it is now (a track's grasp failure may belong
             # to a later sighting of another item)
             failure = "still in the cabinet" if it.in_cabinet_now else _lost(it)
+        inside = area is None or bool(area.contains(it.p0_world[0], it.p0_world[1]))
+        if not collected and not inside:
+            failure = "outside the area: not looked for"
         out.append(
             ItemReport(
                 type=it.kind,
@@ -143,6 +150,7 @@ def item_reports(
                 cycle_time_s=cycle,
                 failure=failure,
                 detected=best is not None,
+                in_area=inside,
             )
         )
     return out

@@ -6,7 +6,7 @@ World frame: x, y [m], yaw [rad]; times are simulated time [s].
 
 from __future__ import annotations
 
-from binwalker.mission.behaviours import Coverage, View, ViewPlanner, search_area
+from binwalker.mission.behaviours import Coverage, View, ViewPlanner
 from binwalker.mission.config import SearchConfig, TrackingConfig
 from binwalker.mission.interfaces import Proprio
 from binwalker.mission.navigation import Navigator
@@ -20,8 +20,8 @@ class Search:
     """Walks from view to view until no view is worth walking to (`done`).
 
     `view` is the viewpoint being walked to (None: choose one at the next walk), `views_visited`
-    counts the views reached. The search area is the bounding box of the map's objects and the
-    start, grown by `SearchConfig.margin`.
+    counts the views reached. The search covers the map's area to clean (`MapInfo.search_area`):
+    its ground cells and viewpoints lie inside it.
     """
 
     def __init__(
@@ -33,10 +33,7 @@ class Search:
         velocity: VelocityLimits,
     ) -> None:
         self._nav, self._cfg, self._tracking = navigator, cfg, tracking
-        start = (world.start.x, world.start.y)
-        self.coverage = Coverage(
-            search_area(world.footprints, world.bounds, start, cfg.margin), world.footprints
-        )
+        self.coverage = Coverage(world.search_area, world.footprints)
         self.views = ViewPlanner(
             self.coverage,
             navigator.grids.walk,
@@ -104,9 +101,11 @@ class Search:
         ground seen. Mark that ground unseen again (`max_relooks` times per track) so the
         search walks to a view of it."""
         cfg, tracking = self._cfg, self._tracking
+        area = self.coverage.area
         for tr in tracks:
             if (
                 tr.status != TrackStatus.PENDING
+                or not area.contains(tr.p_world[0], tr.p_world[1], tracking.area_tolerance_m)
                 or tr.hits < tracking.min_hits
                 or tr.relooks >= cfg.max_relooks
                 or t - tr.last_seen <= tracking.detection_lost_s * 4

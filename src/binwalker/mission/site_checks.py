@@ -1,10 +1,11 @@
 """Checks of a scenario's layout before anything is built: the site is bounded, the robot
 starts clear of everything, and every litter item lies where it can physically be.
 
-`check_site(scene)` returns the layout's errors (a scene that cannot work: the robot would
-start inside a bench, a bottle inside a table leg) and warnings (a scene that runs but
-where something will surely go unmeasured: an item under a table top, which the map marks
-as an obstacle, or outside the area the robot searches). Errors are raised by the scenario
+`check_site(scene, area)` returns the layout's errors (a scene that cannot work: the robot
+would start inside a bench, a bottle inside a table leg, an area vertex beyond the site's
+bounds) and warnings (a scene that runs but where something will surely go unmeasured: an
+item under a table top, which the map marks as an obstacle, or outside the area the robot
+cleans, `mission.area`). Errors are raised by the scenario
 parser; warnings go into the run report's `notes`.
 
 Geometry is planar, world frame [m]; footprints are the prior map's rectangles
@@ -17,15 +18,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from binwalker.mission.behaviours import search_area
-from binwalker.mission.config import SearchConfig
+from binwalker.mission.area import Area, default_area
 from binwalker.mission.planning.grid import FOOTPRINT_HALF, Footprint
-from binwalker.mission.prior_map import map_from_scene
 from binwalker.world.scene import OBSTACLE_PARTS, Pose2D, SceneConfig
 
 # Every pose lies within this distance [m] of the world origin.
 SITE_RADIUS_M = 100.0
-# The site's extent (the bounding box of the robot, station, obstacles and litter) is at most
+# The site's extent (the bounding box of the robot, station, obstacles, litter and the area's
+# vertices) is at most
 # this long on each side [m]. The planner's next-best-view search keeps the camera footprint
 # of every lattice view (0.5 m x 12 headings) over every 0.25 m ground cell, which grows with
 # the square of the site's area: 20 m x 20 m needs about 0.5 GB for it.
@@ -83,12 +83,14 @@ def _ground_parts(kind: str, pose: Pose2D) -> list[Footprint]:
     return out
 
 
-def _bounds_errors(scene: SceneConfig) -> list[str]:
+def _bounds_errors(scene: SceneConfig, area: Area | None) -> list[str]:
     named: list[tuple[str, float, float]] = [("robot", scene.robot.x, scene.robot.y)]
     if scene.station is not None:
         named.append(("station", scene.station.x, scene.station.y))
     named += [(f"obstacles[{k}]", o.x, o.y) for k, o in enumerate(scene.obstacles)]
     named += [(f"litter[{k}]", it.x, it.y) for k, it in enumerate(scene.litter)]
+    if area is not None:
+        named += [(f"area[{k}]", x, y) for k, (x, y) in enumerate(area.vertices)]
     errors = [
         f"field `{name}`: ({x:g}, {y:g}) lies {math.hypot(x, y):.0f} m from the origin; "
         f"expected within {SITE_RADIUS_M:.0f} m"
@@ -169,23 +171,22 @@ def _litter_findings(
     return errors, warnings
 
 
-def _outside_search(scene: SceneConfig) -> list[str]:
-    """Litter outside the area the mission searches (`behaviours.search_area` over the prior
-    map `prior_map.map_from_scene` builds, grown by `SearchConfig().margin`)."""
-    world = map_from_scene(scene.obstacles, scene.station, scene.robot)
-    start = (scene.robot.x, scene.robot.y)
-    x0, x1, y0, y1 = search_area(world.footprints, world.bounds, start, SearchConfig().margin)
+def _outside_area(scene: SceneConfig, area: Area) -> list[str]:
+    """Litter outside the area the mission cleans."""
+    x0, x1, y0, y1 = area.bounds
     return [
-        f"litter[{k}] ({it.type}) at ({it.x:g}, {it.y:g}) lies outside the searched area "
-        f"x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m: it will not be looked for"
+        f"litter[{k}] ({it.type}) at ({it.x:g}, {it.y:g}) lies outside the area "
+        f"({area.source}, x {x0:g}..{x1:g}, y {y0:g}..{y1:g} m): it will not be looked for "
+        "and is scored apart (items_outside_area)"
         for k, it in enumerate(scene.litter)
-        if not (x0 <= it.x <= x1 and y0 <= it.y <= y1)
+        if not area.contains(it.x, it.y)
     ]
 
 
-def check_site(scene: SceneConfig) -> SiteCheck:
-    """The layout's errors and warnings (see the module docstring)."""
-    errors = _bounds_errors(scene)
+def check_site(scene: SceneConfig, area: Area | None = None) -> SiteCheck:
+    """The layout's errors and warnings (see the module docstring) with the area to clean
+    `area` (None: `area.default_area` of the scene)."""
+    errors = _bounds_errors(scene, area)
     if errors:
         return SiteCheck(tuple(errors))
     prints = _map_prints(scene)
@@ -200,5 +201,7 @@ def check_site(scene: SceneConfig) -> SiteCheck:
         ]
     litter_errors, warnings = _litter_findings(scene, prints)
     errors += litter_errors
-    warnings += _outside_search(scene)
+    if area is None:
+        area = default_area(scene.obstacles, scene.station, scene.robot)
+    warnings += _outside_area(scene, area)
     return SiteCheck(tuple(errors), tuple(warnings))

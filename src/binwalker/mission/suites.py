@@ -8,6 +8,9 @@ files equal what these functions produce, so the files and the generator never d
 - `hard/hard_NN` (10): crushed bottles, cans, items close to bench legs, rough ground.
 - `reach/reach_NN` (12): one item inside the standing robot's grasp workspace, no station
   (the grasp chain with perception, without walking).
+
+Every scenario names its `area` (`stated_area`): the rectangle `mission.area.default_area`
+gives its layout, written out; a test checks that it holds every item.
 """
 
 from __future__ import annotations
@@ -17,12 +20,24 @@ from pathlib import Path
 
 import numpy as np
 
+from binwalker.mission.area import Area, default_area
 from binwalker.mission.planning import footprints
 from binwalker.mission.scenario import Scenario, dump
 from binwalker.world.scene import LitterPlacement, Obstacle, Pose2D, SceneConfig, picnic_config
 
 PICNIC_TIME_LIMIT_S = 300.0
 AREA = (0.8, 5.4, -2.6, 2.4)  # where litter is dropped: xmin, xmax, ymin, ymax [m]
+
+
+def stated_area(cfg: SceneConfig) -> Area:
+    """The area a shipped scenario states: the default rectangle of its layout (the start,
+    obstacles and station grown by `area.DEFAULT_MARGIN_M`), vertices rounded to 1 mm."""
+    rect = default_area(cfg.obstacles, cfg.station, cfg.robot)
+    return Area(tuple((round(x, 3), round(y, 3)) for x, y in rect.vertices), "scenario")
+
+
+def _scenario(name: str, time_limit_s: float, cfg: SceneConfig) -> Scenario:
+    return Scenario(name, time_limit_s, cfg, area=stated_area(cfg))
 
 
 def _picnic_layout() -> SceneConfig:
@@ -44,7 +59,7 @@ def _free_spot(
 
 
 def demo_scenario() -> Scenario:
-    return Scenario("demo_picnic", PICNIC_TIME_LIMIT_S, picnic_config(0, n_bottles=3))
+    return _scenario("demo_picnic", PICNIC_TIME_LIMIT_S, picnic_config(0, n_bottles=3))
 
 
 def picnic_scenario(k: int) -> Scenario:
@@ -71,7 +86,7 @@ def picnic_scenario(k: int) -> Scenario:
         obstacles=base.obstacles,
         litter=tuple(litter),
     )
-    return Scenario(f"picnic_{k:02d}", PICNIC_TIME_LIMIT_S, cfg)
+    return _scenario(f"picnic_{k:02d}", PICNIC_TIME_LIMIT_S, cfg)
 
 
 def _near_bench_leg(rng: np.random.Generator, bench: Obstacle, side: float) -> tuple[float, float]:
@@ -129,7 +144,7 @@ def hard_scenario(k: int) -> Scenario:
         obstacles=tuple(obstacles),
         litter=tuple(litter),
     )
-    return Scenario(f"hard_{k:02d}", PICNIC_TIME_LIMIT_S, cfg)
+    return _scenario(f"hard_{k:02d}", PICNIC_TIME_LIMIT_S, cfg)
 
 
 def reach_scenario(k: int) -> Scenario:
@@ -147,7 +162,7 @@ def reach_scenario(k: int) -> Scenario:
         station=None,
         litter=(LitterPlacement(kind[k % len(kind)], x, y, yaw),),
     )
-    return Scenario(f"reach_{k:02d}", 30.0, cfg)
+    return _scenario(f"reach_{k:02d}", 30.0, cfg)
 
 
 def all_scenarios() -> dict[str, Scenario]:

@@ -51,11 +51,15 @@ class Targets:
         update_tracks(self.tracks, pr.t, obs, gate_m=self._cfg.gate_m)
 
     def pick(self, pr: Proprio) -> Track | None:
-        """The nearest pending track seen `min_hits` times and within 4 x `detection_lost_s`
-        (None: no candidate)."""
+        """The nearest pending track seen `min_hits` times and within 4 x `detection_lost_s`,
+        its estimate inside the area to clean (within `area_tolerance_m`; None: no
+        candidate)."""
         best, best_d = None, math.inf
+        area = self._coverage.area
         for tr in self.tracks:
             if tr.status != TrackStatus.PENDING or tr.hits < self._cfg.min_hits:
+                continue
+            if not area.contains(tr.p_world[0], tr.p_world[1], self._cfg.area_tolerance_m):
                 continue
             if pr.t - tr.last_seen > self._cfg.detection_lost_s * 4:
                 continue

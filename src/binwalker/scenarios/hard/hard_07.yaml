@@ -16,3 +16,8 @@ obstacles:
 - {type: bench, x: 4.0, y: -3.2, yaw: 0.0}
 - {type: bench, x: 4.2, y: 3.3, yaw: 0.0}
 - {type: bench, x: 1.0, y: -1.9, yaw: 0.3}
+area:
+- [-0.8, -4.0]
+- [6.8, -4.0]
+- [6.8, 4.1]
+- [-0.8, 4.1]

@@ -13,3 +13,8 @@ obstacles:
 - {type: picnic_table, x: 2.8, y: -1.6, yaw: 0.15}
 - {type: picnic_table, x: 5.8, y: 0.4, yaw: 1.5707963267948966}
 - {type: bench, x: 0.8, y: 2.6, yaw: 0.0}
+area:
+- [-0.8, -3.0]
+- [6.8, -3.0]
+- [6.8, 3.4]
+- [-0.8, 3.4]

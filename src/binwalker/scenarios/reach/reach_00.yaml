@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml, x: 0.706, y: -0.014, yaw: -0.495}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

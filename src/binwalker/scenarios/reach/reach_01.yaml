@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml, x: 0.735, y: 0.026, yaw: 1.848}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml, x: 0.689, y: 0.003, yaw: 0.744}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml, x: 0.684, y: 0.031, yaw: 0.474}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml, x: 0.731, y: 0.039, yaw: -0.211}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml, x: 0.686, y: 0.037, yaw: -0.664}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml_crushed, x: 0.682, y: -0.016, yaw: 1.029}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: bottle_500ml_crushed, x: 0.707, y: 0.036, yaw: 2.691}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: can_330ml, x: 0.73, y: -0.018, yaw: 1.628}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: can_330ml, x: 0.687, y: -0.02, yaw: -0.119}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -7,3 +7,8 @@ station: null
 litter:
 - {type: can_330ml, x: 0.731, y: 0.006, yaw: -2.196}
 obstacles: []
+area:
+- [-0.8, -0.8]
+- [0.8, -0.8]
+- [0.8, 0.8]
+- [-0.8, 0.8]

@@ -9,3 +9,4 @@ station: {x: 0.0, y: -0.5, yaw: 0.0}
 litter:
 - {type: bottle_500ml, x: 2.5, y: 1.5, yaw: 0.0}
 obstacles: []
+area: [[-1.0, -1.4], [3.2, -1.4], [3.2, 2.2], [-1.0, 2.2]]

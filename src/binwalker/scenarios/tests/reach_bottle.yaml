@@ -9,3 +9,4 @@ station: {x: 4.0, y: -2.0, yaw: 0.0}
 litter:
 - {type: bottle_500ml, x: 0.72, y: 0.02, yaw: 0.4}
 obstacles: []
+area: [[-0.8, -2.8], [4.8, -2.8], [4.8, 0.8], [-0.8, 0.8]]

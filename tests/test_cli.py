@@ -232,6 +232,9 @@ def _fake_report(name: str, success: int, cycle: float | None, wall: float) -> d
         "collected": 1,
         "unloaded": success,
         "total": 1,
+        "items_outside_area": 0,
+        "area_m2": 48.6,
+        "coverage": 0.5 + 0.25 * success,
         "falls": 1 - success,
         "stand_ups": 0,
         "sim_time_s": 30.0,
@@ -258,7 +261,10 @@ def test_benchmark_sums_its_scenarios_and_prints_one_line_per_suite(monkeypatch,
         == 0
     )
     out, err = capsys.readouterr()
-    assert out == "reach: items_success_rate=0.5 cycle_time_s_mean=12.0 scenarios=2\n  note: n\n"
+    assert out == (
+        "reach: items_success_rate=0.5 cycle_time_s_mean=12.0 coverage_mean=0.625 scenarios=2\n"
+        "  note: n\n"
+    )
     assert err == "[reach] reach_00: 1/1 (wall 1.25 s)\n[reach] reach_01: 0/1 (wall 2.5 s)\n"
     r = bm.benchmark(["reach"], 2, progress=False, segmenter="gt", jobs=3)["reach"]
     assert (r["items"], r["falls"], r["items_collected_rate"], r["wall_time_s"]) == (2, 1, 1.0, 3.8)

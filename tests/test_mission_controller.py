@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 from binwalker.mission import state_machine as sm
+from binwalker.mission.area import Area
 from binwalker.mission.behaviours import View
 from binwalker.mission.config import (
     ApproachConfig,
@@ -175,8 +176,14 @@ OBSTACLES = (Obstacle("bench", 2.0, 1.2, 0.0), Obstacle("picnic_table", 2.6, -1.
 STATION = Pose2D(4.5, 0.8, 0.0)
 
 
-def _mission(manip, can_walk=True, time_limit=400.0, **kw) -> MissionController:
-    world = map_from_scene(OBSTACLES, STATION, Pose2D())
+# the items of the tests below (one at y 2.2, beyond the default area's y 2.0) in the area
+ITEMS_AREA = Area.rectangle((-0.8, 5.3, -2.6, 2.6), "scenario")
+
+
+def _mission(
+    manip, can_walk=True, time_limit=400.0, area: Area | None = None, **kw
+) -> MissionController:
+    world = map_from_scene(OBSTACLES, STATION, Pose2D(), area=area)
     return MissionController(
         world,
         manip,
@@ -245,7 +252,7 @@ def test_facts_change_nothing_and_the_tick_updates_what_they_read() -> None:
 
 def test_collects_every_item_and_unloads_at_the_station() -> None:
     manip = FakeManipulator(misses=1)
-    mission = _mission(manip)
+    mission = _mission(manip, area=ITEMS_AREA)
     world = KinematicWorld([(1.5, 0.1), (3.4, -0.4), (0.8, 2.2)], Pose2D())
     _run(mission, world, manip, 400.0)
     assert mission.state == S.DONE, mission.history[-3:]
@@ -286,10 +293,12 @@ def test_collects_every_item_and_unloads_at_the_station() -> None:
 def test_an_operator_count_ends_the_search_once_that_many_are_collected() -> None:
     items = [(1.5, 0.1), (3.4, -0.4), (0.8, 2.2)]
     manip = FakeManipulator()
-    full = _mission(manip)
+    full = _mission(manip, area=ITEMS_AREA)
     _run(full, KinematicWorld(items, Pose2D()), manip, 400.0)
     manip = FakeManipulator()
-    counted = _mission(manip, cfg=MissionConfig(search=SearchConfig(collect_count=2)))
+    counted = _mission(
+        manip, area=ITEMS_AREA, cfg=MissionConfig(search=SearchConfig(collect_count=2))
+    )
     world = KinematicWorld(items, Pose2D())
     _run(counted, world, manip, 400.0)
     assert full.state == counted.state == S.DONE
@@ -380,7 +389,8 @@ def test_the_walk_to_an_approach_pose_stops_short_where_it_is_free() -> None:
 
     bench = Obstacle("bench", 4.2, 3.3, 0.0)
     start = Pose2D(4.23, 2.49, 1.47)
-    world = map_from_scene((bench,), None, start)
+    area = Area.rectangle((2.5, 5.5, 0.5, 4.5), "scenario")  # holds both items
+    world = map_from_scene((bench,), None, start, area=area)
     mission = MissionController(world, FakeManipulator(), time_limit_s=90.0, can_walk=True)
     pr = KinematicWorld([], start).proprio()
     back = mission.cfg.approach.lookback_m
@@ -560,7 +570,7 @@ def test_every_shipped_map_is_searched_and_cleared_by_the_logic() -> None:
         rough = sc.scene.terrain == "rough"
         elevation = ground_heightfield(sc.scene)
         world = map_from_scene(
-            sc.scene.obstacles, sc.scene.station, sc.scene.robot, elevation=elevation
+            sc.scene.obstacles, sc.scene.station, sc.scene.robot, elevation=elevation, area=sc.area
         )
         manip = FakeManipulator()
         mission = MissionController(

@@ -274,3 +274,43 @@ def test_an_item_outside_the_area_is_neither_looked_for_nor_picked() -> None:
     assert outside and all(tr.t_targeted is None and tr.attempts == 0 for tr in outside)
     assert views and all(area.contains(v.x, v.y) for v in views)
     assert 0.5 < mission.search.coverage.coverage() <= 1.0
+
+
+def test_run_prints_the_area_as_it_starts(monkeypatch, capsys) -> None:
+    """`binwalker run` prints one line with the area's vertices and m^2 on stderr before the
+    run (the run itself replaced here); with --json only the report is printed."""
+    from binwalker.cli import main
+    from binwalker.mission import outputs
+
+    rep = {
+        "scenario": "reach_bottle",
+        "collected": 0,
+        "total": 1,
+        "unloaded": 0,
+        "falls": 0,
+        "stand_ups": 0,
+        "sim_time_s": 1.0,
+        "wall_time_s": 1.0,
+        "final_state": "done",
+        "abort_reason": None,
+        "notes": [],
+        "items": [],
+        "area_m2": 20.16,
+        "coverage": 0.0,
+        "items_outside_area": 0,
+    }
+    order = []
+
+    def fake_run(scenario, opts, out):
+        order.append(capsys.readouterr().err)  # what was printed before the run
+        return rep, []
+
+    monkeypatch.setattr(outputs, "run_recorded", fake_run)
+    assert main(["run", "tests/reach_bottle"]) == 0
+    (line,) = order[0].splitlines()
+    assert line.startswith("area (from the scenario): 4 vertices (-0.8, -2.8), (4.8, -2.8)")
+    assert line.endswith("20.2 m^2")
+    out, _ = capsys.readouterr()
+    assert "area 20.16 m^2, coverage 0.0" in out
+    assert main(["run", "tests/reach_bottle", "--json"]) == 0
+    assert order[1] == "" and json.loads(capsys.readouterr().out) == rep

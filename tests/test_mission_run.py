@@ -132,6 +132,10 @@ def test_cli_run_prints_a_json_report(capsys) -> None:
         assert it["cycle_time_s"] is None or isinstance(it["cycle_time_s"], float)
         assert it["failure"] is None or isinstance(it["failure"], str)
     assert rep["collected"] == sum(i["collected"] for i in rep["items"])
+    # the scenario's area, all items inside it, and the share of its free ground seen in 5 s
+    assert rep["area"] == {"source": "scenario", "vertices": sc.area.as_lists()}
+    assert rep["area_m2"] == pytest.approx(sc.area.m2, abs=0.01) and rep["items_outside_area"] == 0
+    assert 0.0 < rep["coverage"] < 1.0 and all(i["in_area"] for i in rep["items"])
     assert rep["unloaded"] == sum(i["unloaded"] for i in rep["items"])
     assert 0 <= rep["success"] <= rep["collected"] <= rep["total"]
     # 5 s of simulated time, cut by the time limit: aborted, as the last transition says

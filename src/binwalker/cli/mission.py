@@ -106,7 +106,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         )
     except (ScenarioError, RunSetupError) as exc:
         return error(str(exc))
-    print(scenario.search_area.describe(), file=sys.stderr, flush=True)
+    if not args.json:  # with --json the report's `area` says it; stderr stays quiet
+        print(scenario.search_area.describe(), file=sys.stderr, flush=True)
     out = views.outputs(args, prefix=scenario.name.replace("/", "_"))
     report, files = run_recorded(scenario, opts, out)
     if args.json:

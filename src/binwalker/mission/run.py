@@ -270,8 +270,9 @@ def build_report(
     video: Path | None,
 ) -> dict[str, Any]:
     """The run's report: the items (`scoring.item_reports`) and their counts over all items
-    (`items_outside_area` of them placed outside the area to clean), the area [m^2] and the
-    share of its free ground the camera saw (`coverage`), times, falls, the final state and
+    (`items_outside_area` of them placed outside the area to clean), the area (`area`: its
+    source and vertices; `area_m2`) and the share of its free ground the camera saw
+    (`coverage`), times, falls, the final state and
     the transitions."""
     has_station = scenario.scene.station is not None
     coverage = mission.search.coverage
@@ -290,6 +291,7 @@ def build_report(
         "total": len(items),
         "success": success,
         "items_outside_area": sum(not i.in_area for i in items),
+        "area": {"source": coverage.area.source, "vertices": coverage.area.as_lists()},
         "area_m2": round(coverage.area.m2, 2),
         "coverage": _rounded(coverage.coverage(), 4),
         "cycle_time_s_mean": float(np.mean(cycles)) if cycles else None,

@@ -86,7 +86,8 @@ def _draw_path(ax: Any, trace: Any, fig: Any) -> None:
 
 
 def run_map(path: Path, scenario: Any, report: dict[str, Any], trace: Any = None) -> Path:
-    """The map of one run (`report` of `run.run_scenario`, `trace` its `RunTrace`)."""
+    """The map of one run (`report` of `run.run_scenario`, `trace` its `RunTrace`), with the
+    scenario's area to clean dashed."""
     cfg = scenario.scene
     fig, ax = plt.subplots(figsize=(9, 6.5))
     _draw_coverage(ax, trace)
@@ -97,6 +98,20 @@ def run_map(path: Path, scenario: Any, report: dict[str, Any], trace: Any = None
         ax.add_patch(Polygon(_corners(fp), closed=True, fc=colour, ec="k", lw=0.8, zorder=2))
         if is_station:
             ax.text(fp.x, fp.y, "station", ha="center", va="center", fontsize=9, zorder=7)
+    area = getattr(scenario, "search_area", None)  # `mission.area.Area`
+    if area is not None:
+        ax.add_patch(
+            Polygon(
+                area.vertices,
+                closed=True,
+                fill=False,
+                ec="#2c7a2c",
+                ls="--",
+                lw=1.2,
+                zorder=3,
+                label=f"area to clean ({area.m2:.1f} m^2)",
+            )
+        )
     _draw_path(ax, trace, fig)
     has_station = cfg.station is not None
     seen_labels: set[str] = set()

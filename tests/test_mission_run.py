@@ -118,7 +118,7 @@ def test_cli_run_prints_a_json_report(capsys) -> None:
     from binwalker.mission.state_machine import TERMINAL
 
     sc = scn.builtin("demo_picnic")
-    assert main(["run", "demo_picnic", "--json", "--time-limit", "5"]) == 0
+    assert main(["run", "demo_picnic", "--json", "--time-limit", "5"]) == 1  # aborted: exit 1
     out, err = capsys.readouterr()
     rep = json.loads(out)
     assert err == ""

@@ -13,16 +13,27 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from binwalker.world.scene import Obstacle, Pose2D
+from binwalker.world.scene import Pose2D
 
 DEFAULT_MARGIN_M = 0.8  # the default area: the map's positions' bounding box grown by this [m]
 MAX_VERTICES = 200
 _EPS = 1e-9  # [m] a point this close to the boundary counts as inside
 
 Vertex = tuple[float, float]
+
+
+class Placed(Protocol):
+    """Anything with a position x, y [m] (an `Obstacle`, a map `Footprint`)."""
+
+    @property
+    def x(self) -> float: ...
+
+    @property
+    def y(self) -> float: ...
 
 
 @dataclass(frozen=True)
@@ -167,7 +178,7 @@ def polygon_problem(vertices: Sequence[Vertex]) -> str | None:
 
 
 def default_area(
-    obstacles: Iterable[Obstacle],
+    obstacles: Iterable[Placed],
     station: Pose2D | None,
     robot: Pose2D,
     margin: float = DEFAULT_MARGIN_M,
@@ -181,15 +192,3 @@ def default_area(
     return Area.rectangle(
         (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin), "default"
     )
-
-
-def scene_area(
-    vertices: Sequence[Sequence[float]] | None,
-    obstacles: Iterable[Obstacle],
-    station: Pose2D | None,
-    robot: Pose2D,
-) -> Area:
-    """The scenario's `area` (`vertices`), or `default_area` when it has none."""
-    if vertices is None:
-        return default_area(obstacles, station, robot)
-    return Area(tuple((float(x), float(y)) for x, y in vertices), "scenario")

@@ -272,8 +272,7 @@ def build_report(
     """The run's report: the items (`scoring.item_reports`) and their counts over all items
     (`items_outside_area` of them placed outside the area to clean), the area (`area`: its
     source and vertices; `area_m2`) and the share of its free ground the camera saw
-    (`coverage`), times, falls, the final state and
-    the transitions."""
+    (`coverage`), times, falls, the final state and the transitions."""
     has_station = scenario.scene.station is not None
     coverage = mission.search.coverage
     items = item_reports(scorer, mission.tracks, has_station, area=coverage.area)

@@ -45,17 +45,8 @@ from binwalker.world.scene import (
 )
 from binwalker.world.terrain import TERRAINS
 
-_TOP_KEYS = (
-    "name",
-    "seed",
-    "terrain",
-    "time_limit_s",
-    "robot",
-    "station",
-    "litter",
-    "obstacles",
-    "area",
-)
+_TOP_KEYS = ("name", "seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
+_TOP_KEYS += ("area",)  # optional: the polygon to clean (`mission.area`)
 _REQUIRED = ("seed", "terrain", "time_limit_s", "robot", "station", "litter", "obstacles")
 _POSE_KEYS = ("x", "y", "yaw")
 MAX_TIME_LIMIT_S = 3600.0  # one hour of simulated time
@@ -228,7 +219,9 @@ def parse(data: Any, source: str = "<memory>", default_name: str = "scenario") -
     if site.errors:
         more = f" (and {len(site.errors) - 1} more)" if len(site.errors) > 1 else ""
         raise ScenarioError(f"scenario {source}: {site.errors[0]}{more}")
-    return Scenario(name, time_limit, scene, site.warnings, area)
+    return Scenario(
+        name=name, time_limit_s=time_limit, scene=scene, warnings=site.warnings, area=area
+    )
 
 
 def load(path: str | Path) -> Scenario:

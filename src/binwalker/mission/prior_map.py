@@ -1,5 +1,5 @@
 """The robot's prior map of a site: obstacle footprints, the station, bounds, elevation and
-the known fiducial tags.
+the known fiducial tags and the area to clean (`mission.area`).
 
 The mission plans on this map only; it never holds the litter's true poses. World frame (the
 map frame): x, y [m], yaw [rad].
@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from binwalker.mission.area import Area, default_area
 from binwalker.mission.planning import Footprint, footprints
 from binwalker.world.fiducials import (
     LANDMARK_POST_HALF,
@@ -24,10 +25,15 @@ from binwalker.world.fiducials import (
 from binwalker.world.scene import Obstacle, Pose2D
 from binwalker.world.terrain import Heightfield
 
+# The map reaches this far [m] beyond the area to clean: the planner's grid marks its border
+# cells occupied, and the walk grid inflates them by 0.55 m (`NavigationConfig.inflation`).
+AREA_BORDER_M = 0.7
+
 
 @dataclass(frozen=True)
 class MapInfo:
-    """The robot's prior map: footprints of obstacles (and station), station pose, bounds."""
+    """The robot's prior map: footprints of obstacles (and station), station pose, bounds,
+    and the area the mission cleans (`area`; None: `area.default_area` of the map)."""
 
     footprints: tuple[Footprint, ...]
     station: Pose2D | None
@@ -39,6 +45,14 @@ class MapInfo:
     # T_map_tag (4, 4) of each known tag id: the station's and the landmarks' (tag frame of
     # `perception.tags`: x right, y up, z out of the printed face)
     tags: Mapping[int, np.ndarray] = field(default_factory=dict)
+    area: Area | None = None
+
+    @property
+    def search_area(self) -> Area:
+        """The area to clean: `area`, or the default of the map's objects and start."""
+        if self.area is not None:
+            return self.area
+        return default_area(self.footprints, None, self.start)
 
     def is_station(self, fp: Footprint) -> bool:
         """Whether footprint `fp` is the station box's (centred on the station pose)."""
@@ -53,17 +67,24 @@ def map_from_scene(
     margin: float = 1.5,
     elevation: Heightfield | None = None,
     landmarks: Iterable[Landmark] = (),
+    area: Area | None = None,
 ) -> MapInfo:
-    """The prior map of a scenario: obstacles, station, landmark posts, ground elevation and
-    the tags' poses (never litter); the bounds enclose every footprint and the robot's start,
-    grown by `margin` [m]."""
+    """The prior map of a scenario: obstacles, station, landmark posts, ground elevation, the
+    tags' poses and the area to clean (`area`; None: `area.default_area`), never litter. The
+    bounds enclose every footprint and the robot's start grown by `margin` [m], and the area
+    grown by `AREA_BORDER_M`."""
     landmarks = tuple(landmarks)
     prints = footprints(obstacles, station) + [landmark_footprint(lm) for lm in landmarks]
+    area = area or default_area(obstacles, station, robot)
     xs = [robot.x] + [p.x for p in prints]
     ys = [robot.y] + [p.y for p in prints]
-    bounds = (min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin)
+    bounds = [min(xs) - margin, max(xs) + margin, min(ys) - margin, max(ys) + margin]
+    for k, (edge, sign) in enumerate(zip(area.bounds, (-1, 1, -1, 1), strict=True)):
+        grown = edge + sign * AREA_BORDER_M
+        if sign * (grown - bounds[k]) > 1e-6:  # the area reaches beyond: grow the map
+            bounds[k] = grown
     tags = tag_poses(station, landmarks, elevation)
-    return MapInfo(tuple(prints), station, bounds, robot, elevation, tags)
+    return MapInfo(tuple(prints), station, tuple(bounds), robot, elevation, tags=tags, area=area)
 
 
 def tag_poses(

@@ -248,7 +248,7 @@ def test_benchmark_sums_its_scenarios_and_prints_one_line_per_suite(monkeypatch,
     from binwalker.mission import benchmark as bm
 
     def reports(jobs, n_jobs, ray=None):
-        assert n_jobs == 3 and [j[1:] for j in jobs] == [("gt", None, "truth")] * 2
+        assert n_jobs == 3 and [j[1:] for j in jobs] == [("gt", None, "estimator")] * 2
         yield _fake_report(jobs[0][0].name, 1, 12.0, 1.25)
         yield _fake_report(jobs[1][0].name, 0, None, 2.5)
 
@@ -267,3 +267,29 @@ def test_benchmark_sums_its_scenarios_and_prints_one_line_per_suite(monkeypatch,
     assert (r["items"], r["falls"], r["items_collected_rate"], r["wall_time_s"]) == (2, 1, 1.0, 3.8)
     assert [row["scenario"] for row in r["runs"]] == ["reach_00", "reach_01"]
     assert r["runs"][1]["failures"] == ["dropped"] and r["runs"][0]["t_walk_to_station_s"] == 9.5
+    assert r["estimation"] is None  # the fake reports ran on nothing that estimates
+
+
+def test_benchmark_totals_the_estimators_errors_over_its_runs() -> None:
+    from binwalker.mission import benchmark as bm
+
+    reps = [_fake_report(f"r{k}", 1, 10.0, 1.0) for k in range(2)]
+    for k, rep in enumerate(reps):
+        rep["state"] = "estimator"
+        rep["estimation"] = {
+            "position_error_m_final": 0.01 * (k + 1),
+            "position_error_m_max": 0.05 * (k + 1),
+            "yaw_error_deg_final": -0.5 * (k + 1),
+            "distance_walked_m": 9.0,
+            "tag_fixes": 10 + k,
+            "tag_rejected": 0,
+        }
+    rows = [bm.benchmark_row(r) for r in reps]
+    totals = bm.suite_totals(reps, rows, reps)  # type: ignore[arg-type]
+    assert totals["state"] == "estimator" and rows[1]["estimation"]["tag_fixes"] == 11
+    assert totals["estimation"] == {
+        "position_error_m_final_max": 0.02,
+        "position_error_m_max": 0.1,
+        "yaw_error_deg_final_max": 1.0,
+        "tag_fixes": 21,
+    }

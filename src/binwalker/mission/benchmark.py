@@ -66,7 +66,23 @@ def benchmark_row(rep: dict[str, Any]) -> dict[str, Any]:
     row["failures"] = [i["failure"] for i in rep["items"] if i.get("failure")]
     starts = [h["t"] for h in rep["transitions"] if h["to"] == "walk-to-station"]
     row["t_walk_to_station_s"] = starts[0] if starts else None
+    row["state"] = rep.get("state")
+    row["estimation"] = rep.get("estimation")
     return row
+
+
+def estimation_totals(reps: list[dict[str, Any]]) -> dict[str, Any] | None:
+    """Over a suite's runs on the estimator: the largest final and overall position error
+    [m], the largest final yaw error [deg] and the tag fixes (None: no run on it)."""
+    ests = [rep["estimation"] for rep in reps if rep.get("estimation")]
+    if not ests:
+        return None
+    return {
+        "position_error_m_final_max": max(e["position_error_m_final"] for e in ests),
+        "position_error_m_max": max(e["position_error_m_max"] for e in ests),
+        "yaw_error_deg_final_max": max(abs(e["yaw_error_deg_final"]) for e in ests),
+        "tag_fixes": sum(e["tag_fixes"] for e in ests),
+    }
 
 
 def suite_totals(
@@ -102,6 +118,8 @@ def suite_totals(
         "sim_time_s": round(sim, 1),
         "wall_time_s": round(wall, 1),
         "notes": sorted(notes),
+        "state": reps[0].get("state") if reps else None,
+        "estimation": estimation_totals(reps),
         "runs": rows,
     }
 

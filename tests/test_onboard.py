@@ -57,8 +57,10 @@ def test_onboard_starts_at_the_true_pose_and_reads_before_it_steps(scene) -> Non
     assert np.abs(q_rel).max() < 1e-3  # encoders quantised at the default pose
 
 
-@needs_policy
-def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -> None:
+def _walk_on_the_estimate(scene, seconds: float, fault=None):
+    """The shipped policy walking on its own estimate (vx 0.4, wz 0.2) for `seconds`;
+    `fault(onboard)` is applied after the start. Returns (base vx in the base frame per
+    control step, the onboard state, the data, the start position)."""
     from binwalker.locomotion.policy import LocomotionPolicy
 
     model, idx = scene.model, scene.index
@@ -69,18 +71,27 @@ def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -
     _stand(scene, data)
     policy.reset(data)
     onboard.start(data)
+    if fault is not None:
+        fault(onboard)
     policy.set_command(BaseCommand(vx=0.4, wz=0.2))
     decim = round(policy.control_dt / model.opt.timestep)
     p0 = data.qpos[idx.base_qpos[:3]].copy()
     vx = []
-    for _ in range(int(4.0 / policy.control_dt)):
+    for _ in range(int(seconds / policy.control_dt)):
         policy.update(data)
         for _ in range(decim):
             mujoco.mj_step(model, data)
             onboard.step(data)
         R = data.xmat[idx.base_body].reshape(3, 3)
         vx.append((R.T @ data.qvel[idx.base_qvel[:3]])[0])
-    assert onboard.updates == int(4.0 / policy.control_dt) * decim
+    return np.array(vx), onboard, data, p0
+
+
+@needs_policy
+def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -> None:
+    vx, onboard, data, p0 = _walk_on_the_estimate(scene, 4.0)
+    idx = scene.index
+    assert onboard.updates == 2000  # every physics step of 4 s at 500 Hz
     assert data.qpos[idx.base_qpos[2]] > 0.3  # standing
     assert abs(np.mean(vx[100:]) - 0.4) < 0.1  # tracks the command on its estimated speed
     p_est, _ = onboard.pose()
@@ -88,6 +99,32 @@ def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -
     walked = np.linalg.norm((p - p0)[:2])
     assert walked > 1.0
     assert np.linalg.norm((p_est - p)[:2]) < 0.05 * walked
+
+
+@needs_policy
+def test_an_imu_dropout_of_02s_under_the_policy_neither_fells_nor_derails_it(scene) -> None:
+    vx, _, data, _ = _walk_on_the_estimate(
+        scene, 4.0, fault=lambda ob: ob.sensors.drop_imu(2.0, 0.2)
+    )
+    assert data.qpos[scene.index.base_qpos[2]] > 0.3  # still walking upright
+    assert abs(np.mean(vx[150:]) - 0.4) < 0.1  # and tracking after the samples return
+
+
+@needs_policy
+def test_a_slipping_foot_under_the_policy_neither_fells_nor_derails_it(scene) -> None:
+    model = scene.model
+    foot = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, C.FOOT_GEOM_NAMES[0])
+    saved, saved_priority = model.geom_friction[foot].copy(), model.geom_priority[foot]
+    model.geom_friction[foot] = (0.05, 0.005, 0.0001)  # front-left foot on ice
+    model.geom_priority[foot] = 2
+    try:
+        _, onboard, data, p0 = _walk_on_the_estimate(scene, 3.0)
+    finally:
+        model.geom_friction[foot], model.geom_priority[foot] = saved, saved_priority
+    p = data.qpos[scene.index.base_qpos[:3]]
+    p_est, _ = onboard.pose()
+    assert p[2] > 0.3
+    assert np.linalg.norm((p_est - p)[:2]) < 0.1 * max(np.linalg.norm((p - p0)[:2]), 0.5)
 
 
 def test_a_mission_run_on_the_estimator_reports_how_far_its_belief_was() -> None:

@@ -351,12 +351,11 @@ class LocomotionEnv(VecEnv):
         """One policy step of every robot: actions (N, 12) in, (observations, rewards (N,),
         dones (N,), extras) out. Robots that fell or timed out are reset before the returned
         observations are taken; `extras["time_outs"]` marks the timed-out ones."""
-        cfg = self.cfg
         self._apply_actions(actions)
         sens = self._simulate()
         frame, ex = self._frame()
         rs, contact, fell, diverged = self._reward_state(sens, ex)
-        reward, parts = compute_rewards(rs, cfg.rewards, self.dt)
+        reward, parts = self._rewards(rs)
         # A robot whose physics blew up (rare solver divergence: no real joint or base reaches
         # these speeds) ends its episode with no reward, so one bad step cannot swamp the batch.
         if diverged.any():
@@ -380,6 +379,10 @@ class LocomotionEnv(VecEnv):
         self._obs = self._make_obs(frame, contact)
         extras = {"time_outs": torch.from_numpy(timeout & ~fell), "log": log}
         return (self._obs, torch.from_numpy(reward), torch.from_numpy(done), extras)
+
+    def _rewards(self, rs: RewardState) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The step reward (N,) float32 and each weighted term (N,), from `rs`."""
+        return compute_rewards(rs, self.cfg.rewards, self.dt)
 
     def _apply_actions(self, actions: torch.Tensor) -> None:
         """Clip the policy's actions (N, 12) to +-action_clip, add the action noise, low-pass

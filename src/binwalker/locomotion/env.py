@@ -20,6 +20,7 @@ from rsl_rl.env import VecEnv
 from tensordict import TensorDict
 
 from binwalker.locomotion import gait
+from binwalker.locomotion.arm_draw import ArmDraw
 from binwalker.locomotion.config import LocomotionEnvConfig, sample_edge_pose
 from binwalker.locomotion.model import (
     build_training_spec,
@@ -37,7 +38,7 @@ from binwalker.locomotion.observation import (
 from binwalker.locomotion.rewards import RewardState, compute_rewards
 from binwalker.locomotion.terrain_grid import TerrainGrid
 from binwalker.robot import constants as C
-from binwalker.robot.arm_clearance import ArmClearance
+from binwalker.robot.arm_clearance import ArmClearance  # noqa: F401  (re-exported)
 from binwalker.robot.index import RobotIndex
 from binwalker.robot.stand import FOOT_RADIUS, nominal_feet_base
 
@@ -54,6 +55,34 @@ class StepInfo:
     pitch: np.ndarray
     cmd: np.ndarray
     fell: np.ndarray
+
+
+@dataclass
+class Pose:
+    """Base pose of k robots: positions qp (k, nq), rotations R (k, 3, 3), roll, pitch and
+    yaw (k,) [rad] (`observation.roll_pitch_yaw`)."""
+
+    qp: np.ndarray
+    R: np.ndarray
+    roll: np.ndarray
+    pitch: np.ndarray
+    yaw: np.ndarray
+
+
+def _as_slice(index: np.ndarray) -> slice | np.ndarray:
+    """`index` as a slice when it is a run of consecutive integers (a view, not a copy)."""
+    if len(index) and np.array_equal(index, np.arange(index[0], index[0] + len(index))):
+        return slice(int(index[0]), int(index[0]) + len(index))
+    return index
+
+
+def _peak(sens: np.ndarray, channels: slice) -> np.ndarray:
+    """Largest reading (N, k) of sensor `channels` over the physics steps of `sens`
+    (N, steps, nsensordata) (as `.max(axis=1)`, nan included, a quarter of its time)."""
+    out = sens[:, 0, channels].copy()
+    for i in range(1, sens.shape[1]):
+        np.maximum(out, sens[:, i, channels], out=out)
+    return out
 
 
 class LocomotionEnv(VecEnv):
@@ -76,6 +105,11 @@ class LocomotionEnv(VecEnv):
             self.model, cfg.randomization, cfg, self.rng
         )
         self.variant_of = self.rng.integers(0, len(self.variants), self.num_envs)
+        self._variant_models = np.empty(len(self.variants), dtype=object)
+        self._variant_models[:] = self.variants
+        self._variant_table = np.array(  # the critic's friction and added mass per variant
+            [[p.friction, p.added_mass] for p in self.variant_params], dtype=np.float32
+        )
         self.datas = [mujoco.MjData(self.model) for _ in range(cfg.nthread)]
         self.pool = mujoco.rollout.Rollout(nthread=cfg.nthread)
         self.dt = cfg.physics_dt * cfg.decimation
@@ -96,12 +130,11 @@ class LocomotionEnv(VecEnv):
         self.state = np.tile(template, (self.num_envs, 1))
         self.ctrl = np.tile(d.ctrl.copy(), (self.num_envs, 1))
         self._scratch = mujoco.MjData(self.model)
-        self._arm_first_body = mujoco.mj_name2id(
-            self.model, mujoco.mjtObj.mjOBJ_BODY, C.ARM_BODY_NAMES[1]
-        )
-        self._clearance = ArmClearance() if cfg.randomization.arm_clear_of_robot else None
+        self._arm_draw = ArmDraw(self.model, self.idx, cfg.randomization, cfg.nominal_height)
         self._out_state = np.zeros((self.num_envs, cfg.decimation, self.nstate))
         self._out_sens = np.zeros((self.num_envs, cfg.decimation, self.model.nsensordata))
+        self._control = np.zeros((self.num_envs, cfg.decimation, self.model.nu))
+        self._leg_qpos, self._leg_qvel = _as_slice(self.idx.leg_qpos), _as_slice(self.idx.leg_qvel)
 
         n = self.num_envs
         self.feet_xy_ref = (nominal_feet_base()[:, :2] - C.HIP_POS_BASE[:, :2]).astype(np.float32)
@@ -139,50 +172,13 @@ class LocomotionEnv(VecEnv):
 
     # ------------------------------------------------------------------ resets
     def _sample_arm(self, count: int) -> np.ndarray:
-        """Arm poses: a share `arm_rest_fraction` near the rest pose (+-0.1 rad), the rest drawn
-        uniformly inside the joint limits, rejecting poses that put a link within 8 cm of the
-        ground under a standing robot, and, with `arm_clear_of_robot`, poses that touch the
-        robot itself. A share `arm_reach_fraction` of those draws also rejects poses whose arm
-        centre of mass is nearer than `arm_reach_min_m` to the trunk origin (horizontally)."""
-        rnd = self.cfg.randomization
-        out = np.zeros((count, 6))
-        rest = self.rng.random(count) < rnd.arm_rest_fraction
-        reach = np.zeros(count, dtype=bool)
-        if rnd.arm_reach_fraction > 0:  # drawn only then: the default keeps the random stream
-            reach = self.rng.random(count) < rnd.arm_reach_fraction
-        d = self._scratch
-        mujoco.mj_resetData(self.model, d)
-        self.idx.set_standing(self.model, d, z=self.cfg.nominal_height)
-        arm_bodies = [
-            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, b)
-            for b in (*C.ARM_BODY_NAMES[2:], C.GRIPPER_BODY)
-        ]
-        tool = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, C.TOOL_SITE)
-        for k in range(count):
-            if rest[k]:
-                noise = self.rng.uniform(-0.1, 0.1, 6)
-                out[k] = np.clip(C.ARM_REST_Q + noise, C.ARM_Q_LOWER, C.ARM_Q_UPPER)
-                continue
-            for _ in range(400 if reach[k] or self._clearance else 50):
-                q = self.rng.uniform(C.ARM_Q_LOWER, C.ARM_Q_UPPER)
-                d.qpos[self.idx.arm_qpos] = q
-                mujoco.mj_kinematics(self.model, d)
-                low = min(d.xpos[arm_bodies, 2].min(), d.site_xpos[tool, 2])
-                if low <= 0.08 + 0.15:  # 0.15 m margin for crouching and pitching
-                    continue
-                if self._clearance is not None and self._clearance.touches_robot(q):
-                    continue
-                if not reach[k] or self.arm_reach(d) >= rnd.arm_reach_min_m:
-                    break
-            out[k] = q
-        return out
+        """Arm poses (count, 6) [rad] of reset robots (`arm_draw.ArmDraw.draw`)."""
+        return self._arm_draw.draw(count, self.rng)
 
     def arm_reach(self, d: mujoco.MjData) -> float:
         """Horizontal distance [m] from the trunk origin to the arm's centre of mass (the arm
         from its first moving link to the gripper), for the kinematics already in `d`."""
-        mujoco.mj_comPos(self.model, d)
-        com = d.subtree_com[self._arm_first_body]
-        return float(np.hypot(*(com[:2] - d.qpos[self.idx.base_qpos[:2]])))
+        return self._arm_draw.arm_reach(d)
 
     def _sample_commands(self, ids: np.ndarray) -> None:
         c = self.cfg.commands
@@ -258,7 +254,7 @@ class LocomotionEnv(VecEnv):
         self.t[ids] = r.uniform(0, 1.0 / self.cfg.gait.step_frequency, k)
         self.push_timer[ids] = r.uniform(*self.cfg.randomization.push_interval_s, k)
         self._sample_commands(ids)
-        self.episode_length_buf[torch.as_tensor(ids)] = 0
+        self.episode_length_buf[torch.from_numpy(np.asarray(ids, dtype=np.int64))] = 0
 
     def set_levels(self, levels: np.ndarray) -> None:
         """Put every robot on the given curriculum rows (clipped to the grid) and reset all."""
@@ -272,20 +268,36 @@ class LocomotionEnv(VecEnv):
 
     def reset_all(self) -> None:
         self._reset(np.arange(self.num_envs))
-        frame, _ = self._frame()
+        pose = self._pose()
+        frame, _ = self._frame(pose)
         self.history.reset(np.arange(self.num_envs), frame)
-        self._obs = self._make_obs(frame, np.zeros((self.num_envs, 4)))
+        ground = np.stack([self._height(pose), self._terrain_pitch(pose)], axis=1)
+        self._obs = self._make_obs(frame, np.zeros((self.num_envs, 4)), ground)
 
     # ------------------------------------------------------------------ observations
-    def _frame(self) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        qp, qv = self.qpos, self.qvel
-        lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6])
-        phases = gait.leg_phases(self.t, self.cfg.gait)
-        moving = gait.is_moving_command(self.cmd[:, :3], self.cfg.gait)
+    def _pose(self, ids: np.ndarray | None = None) -> Pose:
+        """Positions, base rotations and ZYX angles of the robots `ids` (all when None) in the
+        current state, computed once and shared by the observations and the rewards."""
+        qp = self.qpos if ids is None else self.qpos[ids]
+        R = quat_to_mat(qp[:, 3:7])
+        roll, pitch, yaw = roll_pitch_yaw(R)
+        return Pose(qp, R, roll, pitch, yaw)
+
+    def _frame(
+        self, pose: Pose, ids: np.ndarray | None = None
+    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Observation frames (k, 58) of the robots `ids` (all when None) whose `pose` it is,
+        and the base-frame velocities, gravity, gait phases and moving flags behind them."""
+        rows = slice(None) if ids is None else ids
+        qp, qv = pose.qp, self.qvel[rows]
+        lin_b, ang_b, grav_b = base_frame_quantities(qp[:, 3:7], qv[:, 0:3], qv[:, 3:6], pose.R)
+        cmd = self.cmd[rows]
+        phases = gait.leg_phases(self.t[rows], self.cfg.gait)
+        moving = gait.is_moving_command(cmd[:, :3], self.cfg.gait)
         clock = gait.clock_features(phases, moving)
-        q_rel = qp[:, self.idx.leg_qpos] - C.LEG_DEFAULT_Q
-        qd = qv[:, self.idx.leg_qvel]
-        frame = proprio_frame(lin_b, ang_b, grav_b, self.cmd, q_rel, qd, self.action, clock)
+        q_rel = qp[:, self._leg_qpos] - C.LEG_DEFAULT_Q
+        qd = qv[:, self._leg_qvel]
+        frame = proprio_frame(lin_b, ang_b, grav_b, cmd, q_rel, qd, self.action[rows], clock)
         extras = {
             "lin_b": lin_b,
             "ang_b": ang_b,
@@ -295,52 +307,46 @@ class LocomotionEnv(VecEnv):
         }
         return frame, extras
 
-    def _make_obs(self, frame: np.ndarray, contact: np.ndarray) -> TensorDict:
+    def _make_obs(self, frame: np.ndarray, contact: np.ndarray, ground: np.ndarray) -> TensorDict:
+        """Actor and critic observations from this step's frames (N, 58), foot contacts (N, 4)
+        and base height above the terrain and terrain pitch (N, 2), all robots."""
         noisy = add_noise(frame, self.cfg.randomization.obs_noise, self.rng)
         self.history.frames[:, -1] = noisy
-        actor = np.concatenate([self.history.stacked(), self.q_arm], axis=1)
-        qp = self.qpos
-        h = qp[:, 2] - self.ground_height(qp[:, 0], qp[:, 1])
-        params = np.array(
-            [
-                [self.variant_params[v].friction, self.variant_params[v].added_mass]
-                for v in self.variant_of
-            ],
-            dtype=np.float32,
-        )
-        lin_b = frame[:, 0:3]
+        actor = np.concatenate([self.history.stacked(), self.q_arm], axis=1, dtype=np.float32)
         critic = np.concatenate(
             [
                 frame,
                 self.q_arm,
-                h[:, None],
-                self._terrain_pitch()[:, None],
+                ground,
                 contact,
-                params,
-                lin_b,
+                self._variant_table[self.variant_of],  # friction, added mass
+                frame[:, 0:3],  # true base velocity
                 self.level[:, None] / 10.0,
                 np.zeros((self.num_envs, 1)),
             ],
             axis=1,
-        ).astype(np.float32)
+            dtype=np.float32,
+        )
         return TensorDict(
-            {
-                "policy": torch.from_numpy(actor.astype(np.float32)),
-                "critic": torch.from_numpy(critic),
-            },
+            {"policy": torch.from_numpy(actor), "critic": torch.from_numpy(critic)},
             batch_size=[self.num_envs],
         )
 
-    def _terrain_pitch(self) -> np.ndarray:
+    def _height(self, pose: Pose) -> np.ndarray:
+        """Base height above the terrain [m] of the robots whose `pose` it is, (k,)."""
+        qp = pose.qp
+        return qp[:, 2] - self.ground_height(qp[:, 0], qp[:, 1])
+
+    def _terrain_pitch(self, pose: Pose) -> np.ndarray:
+        """Terrain slope along the heading [rad] under the robots whose `pose` it is, (k,):
+        nose-down positive when going downhill (0 on flat ground)."""
         if self.terrain is None:
-            return np.zeros(self.num_envs)
-        qp = self.qpos
-        R = quat_to_mat(qp[:, 3:7])
-        _, _, yaw = roll_pitch_yaw(R)
+            return np.zeros(len(pose.yaw))
+        qp, yaw = pose.qp, pose.yaw
         dx, dy = 0.2 * np.cos(yaw), 0.2 * np.sin(yaw)
         h_front = self.ground_height(qp[:, 0] + dx, qp[:, 1] + dy)
         h_back = self.ground_height(qp[:, 0] - dx, qp[:, 1] - dy)
-        return np.arctan2(h_back - h_front, 0.4)  # nose-down positive when going downhill
+        return np.arctan2(h_back - h_front, 0.4)
 
     def get_observations(self) -> TensorDict:
         assert self._obs is not None
@@ -353,8 +359,9 @@ class LocomotionEnv(VecEnv):
         observations are taken; `extras["time_outs"]` marks the timed-out ones."""
         self._apply_actions(actions)
         sens = self._simulate()
-        frame, ex = self._frame()
-        rs, contact, fell, diverged = self._reward_state(sens, ex)
+        pose = self._pose()
+        frame, ex = self._frame(pose)
+        rs, contact, fell, diverged = self._reward_state(sens, ex, pose)
         reward, parts = self._rewards(rs)
         # A robot whose physics blew up (rare solver divergence: no real joint or base reaches
         # these speeds) ends its episode with no reward, so one bad step cannot swamp the batch.
@@ -365,18 +372,21 @@ class LocomotionEnv(VecEnv):
         timeout = self.episode_length_buf.numpy() >= self.max_episode_length
         done = fell | timeout
         for name, value in parts.items():
-            self.ep_sums.setdefault(name, np.zeros(self.num_envs))
-            self.ep_sums[name] += value
+            if name in self.ep_sums:
+                self.ep_sums[name] += value
+            else:
+                self.ep_sums[name] = np.zeros(self.num_envs) + value
         self.last_info = StepInfo(
             ex["lin_b"], ex["ang_b"], rs.height, rs.pitch, self.cmd.copy(), fell
         )
         self._resample_commands_and_push()
         done_ids = np.nonzero(done)[0]
-        log = self._end_episodes(done_ids, fell, diverged, frame)
+        ground = np.stack([rs.height, rs.terrain_pitch], axis=1)
+        log = self._end_episodes(done_ids, fell, diverged, frame, ground)
         self.history.push(frame)
         if len(done_ids):
             self.history.reset(done_ids, frame[done_ids])
-        self._obs = self._make_obs(frame, contact)
+        self._obs = self._make_obs(frame, contact, ground)
         extras = {"time_outs": torch.from_numpy(timeout & ~fell), "log": log}
         return (self._obs, torch.from_numpy(reward), torch.from_numpy(done), extras)
 
@@ -404,15 +414,13 @@ class LocomotionEnv(VecEnv):
         """Advance every robot `decimation` physics steps on its model variant with the controls
         held; advances the gait clock and episode lengths. Returns the sensor readings of each
         physics step (N, decimation, nsensordata) (a view of a buffer reused every step)."""
-        cfg = self.cfg
-        models = [self.variants[v] for v in self.variant_of]
-        control = np.repeat(self.ctrl[:, None, :], cfg.decimation, axis=1)
+        self._control[:] = self.ctrl[:, None, :]
         state, sens = self.pool.rollout(
-            models,
+            self._variant_models[self.variant_of].tolist(),
             self.datas,
             self.state,
-            control,
-            nstep=cfg.decimation,
+            self._control,
+            nstep=self.cfg.decimation,
             skip_checks=True,
             state=self._out_state,
             sensordata=self._out_sens,
@@ -423,42 +431,36 @@ class LocomotionEnv(VecEnv):
         return sens
 
     def _reward_state(
-        self, sens: np.ndarray, ex: dict[str, np.ndarray]
+        self, sens: np.ndarray, ex: dict[str, np.ndarray], pose: Pose
     ) -> tuple[RewardState, np.ndarray, np.ndarray, np.ndarray]:
         """What the rewards read after a step, with the robots that fell as `terminated`, from
-        the step's sensor readings `sens` (N, decimation, nsensordata) and the frame extras `ex`
-        of `_frame`. Also returns the measured foot contact (N, 4) in {0, 1} (any physics step
-        of the policy step over 1 N), the robots that fell (N,) bool (`_fell`) and those whose
-        physics diverged (N,) bool. Keeps the joint velocities for the next step's
-        accelerations."""
-        cfg = self.cfg
+        the step's sensor readings `sens` (N, decimation, nsensordata), the frame extras `ex`
+        of `_frame` and the `pose` of all robots. Also returns the measured foot contact (N, 4)
+        in {0, 1} (any physics step of the policy step over 1 N), the robots that fell (N,)
+        bool (`_fell`) and those whose physics diverged (N,) bool. Keeps the joint velocities
+        for the next step's accelerations."""
+        cfg, s = self.cfg, self.sensors
         sens_last = sens[:, -1]
-        qp, qv = self.qpos, self.qvel
-        R = quat_to_mat(qp[:, 3:7])
-        roll, pitch, yaw = roll_pitch_yaw(R)
-        contact = (sens[:, :, self.sensors.foot_touch].max(axis=1) > 1.0).astype(np.float32)
-        undesired = (sens[:, :, self.sensors.undesired_touch].max(axis=1) > 1.0).sum(axis=1)
-        ground = self.ground_height(qp[:, 0], qp[:, 1])
-        height = qp[:, 2] - ground
-        tau = sens_last[:, self.sensors.leg_torque]
-        qd = qv[:, self.idx.leg_qvel]
+        contact = (_peak(sens, s.foot_touch) > 1.0).astype(np.float32)
+        touching = _peak(sens, s.undesired_touch) > 1.0  # the trunk first
+        height = self._height(pose)
+        qd = self.qvel[:, self.idx.leg_qvel]  # a copy, column-major: sums add in this order
         qdd = (qd - self.qd_prev) / self.dt
         self.qd_prev = qd.astype(np.float32)
-        foot_h, feet_xy_h = self._feet(sens_last, R, yaw)
-        c_des = gait.desired_contact(ex["phases"], ex["moving"], cfg.gait)
-        swing_ref = gait.swing_height_reference(ex["phases"], ex["moving"], cfg.gait)
-        base_contact = sens[:, :, self.sensors.undesired_touch.start].max(axis=1) > 1.0
-        fell, diverged = self._fell(roll, pitch, height, base_contact)
+        foot_h, feet_xy_h = self._feet(sens_last, pose)
+        phases, moving = ex["phases"], ex["moving"]
+        c_des = gait.desired_contact(phases, moving, cfg.gait)
+        fell, diverged = self._fell(pose.roll, pose.pitch, height, touching[:, 0])
         rs = RewardState(
             lin_vel_b=ex["lin_b"],
             ang_vel_b=ex["ang_b"],
             cmd=self.cmd,
             height=height,
             height_des=cfg.nominal_height + self.cmd[:, 3],
-            pitch=pitch,
-            roll=roll,
-            terrain_pitch=self._terrain_pitch(),
-            tau=tau,
+            pitch=pose.pitch,
+            roll=pose.roll,
+            terrain_pitch=self._terrain_pitch(pose),
+            tau=sens_last[:, s.leg_torque],
             qd=qd,
             qdd=qdd,
             q_des=self.q_des,
@@ -468,27 +470,24 @@ class LocomotionEnv(VecEnv):
             contact_des=c_des,
             swing=1.0 - c_des,
             foot_height=foot_h,
-            foot_height_des=swing_ref,
+            foot_height_des=gait.swing_height_reference(phases, moving, cfg.gait),
             feet_xy_h=feet_xy_h,
             feet_xy_ref=self.feet_xy_ref,
-            undesired_contacts=undesired,
+            undesired_contacts=touching.sum(axis=1),
             terminated=fell,
         )
         return rs, contact, fell, diverged
 
-    def _feet(
-        self, sens_last: np.ndarray, R: np.ndarray, yaw: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
+    def _feet(self, sens_last: np.ndarray, pose: Pose) -> tuple[np.ndarray, np.ndarray]:
         """Foot heights above the terrain (N, 4) [m] (sole, i.e. foot centre minus its radius)
         and foot minus hip (N, 4, 2) [m] in the horizontal (yaw) frame, from the last physics
-        step's sensors (N, nsensordata), base rotations R (N, 3, 3) and yaw (N,) [rad]."""
-        qp = self.qpos
+        step's sensors (N, nsensordata) and the `pose` of all robots."""
         feet_w = sens_last[:, self.sensors.foot_pos].reshape(-1, 4, 3)
         foot_h = (
             feet_w[:, :, 2] - FOOT_RADIUS - self.ground_height(feet_w[:, :, 0], feet_w[:, :, 1])
         )
-        cy, sy = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
-        hip_w = qp[:, None, :3] + np.einsum("nij,kj->nki", R, C.HIP_POS_BASE)
+        cy, sy = np.cos(pose.yaw)[:, None], np.sin(pose.yaw)[:, None]
+        hip_w = pose.qp[:, None, :3] + np.einsum("nij,kj->nki", pose.R, C.HIP_POS_BASE)
         dxy = feet_w[:, :, :2] - hip_w[:, :, :2]
         feet_xy_h = np.stack(
             [cy * dxy[..., 0] + sy * dxy[..., 1], -sy * dxy[..., 0] + cy * dxy[..., 1]], axis=-1
@@ -504,7 +503,7 @@ class LocomotionEnv(VecEnv):
         MAX_QVEL)."""
         cfg = self.cfg
         qp, qv = self.qpos, self.qvel
-        diverged = ~np.isfinite(qv).all(axis=1) | (np.abs(qv).max(axis=1) > MAX_QVEL)
+        diverged = ~(np.abs(qv).max(axis=1) <= MAX_QVEL)  # also where any is nan or inf
         fell = (
             (np.abs(roll) > cfg.max_tilt_rad)
             | (np.abs(pitch - self.cmd[:, 4]) > cfg.max_tilt_rad)
@@ -530,12 +529,18 @@ class LocomotionEnv(VecEnv):
             self.push_timer[push] = self.rng.uniform(*rnd.push_interval_s, len(push))
 
     def _end_episodes(
-        self, done_ids: np.ndarray, fell: np.ndarray, diverged: np.ndarray, frame: np.ndarray
+        self,
+        done_ids: np.ndarray,
+        fell: np.ndarray,
+        diverged: np.ndarray,
+        frame: np.ndarray,
+        ground: np.ndarray,
     ) -> dict[str, float]:
         """Log and reset the robots `done_ids` whose episodes ended: mean episode reward per
         term [1/s], fall rate and divergences among them; on rough terrain move them up or down
-        the curriculum first. Their rows of `frame` are replaced by the reset robots' frames.
-        Returns the log (empty when no episode ended)."""
+        the curriculum first. Their rows of `frame` (N, 58) and `ground` (N, 2: height above
+        the terrain, terrain pitch) are replaced by the reset robots' values. Returns the log
+        (empty when no episode ended)."""
         log: dict[str, float] = {}
         if not len(done_ids):
             return log
@@ -548,8 +553,10 @@ class LocomotionEnv(VecEnv):
             self._update_levels(done_ids, fell)
             log["/terrain/level_mean"] = float(self.level.mean())
         self._reset(done_ids)
-        frame_new, _ = self._frame()
-        frame[done_ids] = frame_new[done_ids]
+        pose = self._pose(done_ids)
+        frame[done_ids] = self._frame(pose, done_ids)[0]
+        ground[done_ids, 0] = self._height(pose)
+        ground[done_ids, 1] = self._terrain_pitch(pose)
         return log
 
     def _push_kicks(self, k: int) -> np.ndarray:

@@ -54,11 +54,13 @@ def roll_pitch_yaw(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def base_frame_quantities(
-    quat: np.ndarray, lin_vel_w: np.ndarray, ang_vel_b: np.ndarray
+    quat: np.ndarray, lin_vel_w: np.ndarray, ang_vel_b: np.ndarray, R: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """From the free joint: linear velocity in the base frame, angular velocity (already in the
-    base frame in MuJoCo's free-joint qvel) and gravity direction in the base frame, (N, 3)."""
-    R = quat_to_mat(quat)
+    base frame in MuJoCo's free-joint qvel) and gravity direction in the base frame, (N, 3).
+    `R`, when given, is `quat_to_mat(quat)` already computed."""
+    if R is None:
+        R = quat_to_mat(quat)
     lin_vel_b = np.einsum("nji,nj->ni", R, lin_vel_w)
     gravity_b = -R[:, 2, :]  # R^T (0, 0, -1)
     return lin_vel_b, ang_vel_b, gravity_b
@@ -76,8 +78,10 @@ def proprio_frame(
 ) -> np.ndarray:
     """One observation frame (N, 58), float32."""
     frame = np.concatenate(
-        [lin_vel_b, ang_vel_b, gravity_b, cmd, q_leg_rel, qd_leg, prev_action, clock], axis=1
-    ).astype(np.float32)
+        [lin_vel_b, ang_vel_b, gravity_b, cmd, q_leg_rel, qd_leg, prev_action, clock],
+        axis=1,
+        dtype=np.float32,
+    )
     if frame.shape[1] != FRAME_DIM:
         raise ValueError(f"observation frame has {frame.shape[1]} values, expected {FRAME_DIM}")
     return frame

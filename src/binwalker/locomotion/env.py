@@ -151,7 +151,8 @@ class LocomotionEnv(VecEnv):
         self.level = np.zeros(n, dtype=int)
         self.origin = np.zeros((n, 2))
         self.history = FrameHistory(n, cfg.history)
-        self.ep_sums: dict[str, np.ndarray] = {}
+        self.ep_sums: dict[str, np.ndarray] = {}  # rows of _sum_table
+        self._sum_table = np.zeros((0, n))
         self.last_info: StepInfo | None = None
         self._obs: TensorDict | None = None
         self.reset_all()
@@ -371,11 +372,7 @@ class LocomotionEnv(VecEnv):
                 value[diverged] = 0.0
         timeout = self.episode_length_buf.numpy() >= self.max_episode_length
         done = fell | timeout
-        for name, value in parts.items():
-            if name in self.ep_sums:
-                self.ep_sums[name] += value
-            else:
-                self.ep_sums[name] = np.zeros(self.num_envs) + value
+        self._add_to_episode_sums(parts)
         self.last_info = StepInfo(
             ex["lin_b"], ex["ang_b"], rs.height, rs.pitch, self.cmd.copy(), fell
         )
@@ -389,6 +386,18 @@ class LocomotionEnv(VecEnv):
         self._obs = self._make_obs(frame, contact, ground)
         extras = {"time_outs": torch.from_numpy(timeout & ~fell), "log": log}
         return (self._obs, torch.from_numpy(reward), torch.from_numpy(done), extras)
+
+    def _add_to_episode_sums(self, parts: dict[str, np.ndarray]) -> None:
+        """Add each weighted term (N,) to its episode sum. The sums are the rows of one table
+        (`ep_sums` maps each term to its row), a row added the first time a term comes."""
+        new = [name for name in parts if name not in self.ep_sums]
+        if new:
+            table = np.zeros((len(self.ep_sums) + len(new), self.num_envs))
+            table[: len(self.ep_sums)] = self._sum_table
+            self._sum_table = table
+            self.ep_sums = {name: table[i] for i, name in enumerate([*self.ep_sums, *new])}
+        for name, value in parts.items():
+            self.ep_sums[name] += value
 
     def _rewards(self, rs: RewardState) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """The step reward (N,) float32 and each weighted term (N,), from `rs`."""
@@ -544,9 +553,11 @@ class LocomotionEnv(VecEnv):
         log: dict[str, float] = {}
         if not len(done_ids):
             return log
-        for name, sums in self.ep_sums.items():
-            log[f"/reward/{name}"] = float(np.mean(sums[done_ids]) / self.cfg.episode_s)
-            sums[done_ids] = 0.0
+        if self.ep_sums:
+            means = self._sum_table[:, done_ids].mean(axis=1) / self.cfg.episode_s
+            terms = zip(self.ep_sums, means, strict=True)
+            log.update({f"/reward/{name}": float(m) for name, m in terms})
+            self._sum_table[:, done_ids] = 0.0
         log["/episode/fall_rate"] = float(np.mean(fell[done_ids]))
         log["/episode/diverged"] = float(np.sum(diverged[done_ids]))
         if self.terrain is not None:

@@ -9,6 +9,11 @@ step's observations, rewards, dones, time-outs, physics state, log and `last_inf
     python tools/locomotion_env_trace.py compare trace.npz   # exit 1 if anything differs
 
 `compare` prints, per config and array, the largest absolute difference (0 means identical).
+
+    python tools/locomotion_env_trace.py time     # main-thread CPU ms per step, 512 robots
+
+`time` measures the Python around the physics: the main thread's CPU time per `env.step` (the
+rollout's own threads excluded), flat and rough, minimum and median of 5 runs of 20 steps.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import sys
+import time
 from collections.abc import Callable
 from pathlib import Path
 
@@ -130,13 +136,41 @@ def compare(ref: dict[str, np.ndarray], new: dict[str, np.ndarray]) -> bool:
     return same
 
 
+def step_cpu_ms(name: str, num_envs: int = 512, reps: int = 5, steps: int = 20) -> list[float]:
+    """Main-thread CPU time [ms] per env step of config `name` (make_flat_cfg/make_rough_cfg
+    defaults), one figure per run of `steps` steps with fixed random actions."""
+    cfg = make_flat_cfg() if name == "flat" else make_rough_cfg()
+    cfg.num_envs = num_envs
+    env = LocomotionEnv(cfg)
+    rng = np.random.default_rng(0)
+    actions = [
+        torch.from_numpy(rng.normal(0, 1, (num_envs, 12)).astype(np.float32)) for _ in range(10)
+    ]
+    for a in actions[:3]:
+        env.step(a)
+    out = []
+    for _ in range(reps):
+        t0 = time.thread_time()
+        for i in range(steps):
+            env.step(actions[i % len(actions)])
+        out.append((time.thread_time() - t0) / steps * 1e3)
+    return out
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("mode", choices=("record", "compare"))
-    p.add_argument("file", type=Path)
+    p.add_argument("mode", choices=("record", "compare", "time"))
+    p.add_argument("file", type=Path, nargs="?")
     p.add_argument("--steps", type=int, default=200)
     args = p.parse_args()
     torch.set_num_threads(1)
+    if args.mode == "time":
+        for name in ("flat", "rough"):
+            ms = step_cpu_ms(name)
+            print(f"{name}: {min(ms):.2f} / {float(np.median(ms)):.2f} ms per step (min / median)")
+        return 0
+    if args.file is None:
+        p.error("record and compare need a file")
     arrays = run_all(args.steps)
     print("digest", digest(arrays))
     if args.mode == "record":

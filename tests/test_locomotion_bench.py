@@ -1,0 +1,52 @@
+"""`bench train`'s timing: sections' own times, patched methods restored, the breakdown."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+
+from binwalker.locomotion.bench import SECTIONS, SectionTimer, bench_train, timed_sections
+
+
+class _Work:
+    def outer(self) -> None:
+        time.sleep(0.02)
+        self.inner()
+
+    def inner(self) -> None:
+        time.sleep(0.03)
+
+
+def test_section_timer_counts_each_call_without_its_timed_children() -> None:
+    timer = SectionTimer()
+    w = _Work()
+    w.inner = timer.wrap("inner", w.inner)  # type: ignore[method-assign]
+    w.outer = timer.wrap("outer", w.outer)  # type: ignore[method-assign]
+    w.outer()
+    assert timer.totals["inner"] == pytest.approx(0.03, abs=0.015)
+    assert timer.totals["outer"] == pytest.approx(0.02, abs=0.015)
+
+
+def test_timed_sections_restore_class_and_instance_methods() -> None:
+    names = {attr for targets in SECTIONS.values() for _, attr in targets}
+    Obj = type("Obj", (), {**{a: (lambda self: 0) for a in names}, "step": lambda self: 1})
+    env, pool, alg = Obj(), Obj(), Obj()
+    own = lambda: 2  # noqa: E731  (an instance attribute, as threads_for_update sets)
+    alg.update = own
+    timer = SectionTimer()
+    with timed_sections(timer, {"env": env, "pool": pool, "alg": alg}):
+        assert env.step() == 1 and alg.update() == 2
+        assert "step" in vars(env)
+    assert "step" not in vars(env) and alg.update is own
+    assert set(timer.totals) == {"env_other", "ppo_update"}
+
+
+def test_bench_train_breakdown_adds_up_to_the_iteration() -> None:
+    out = bench_train(num_envs=8, iterations=1, update_threads=1)
+    parts = out["breakdown_s"]
+    assert set(parts) == {*SECTIONS, "other"}
+    assert all(v >= 0 for k, v in parts.items() if k != "other")
+    assert parts["physics"] > 0 and parts["ppo_update"] > 0 and parts["policy_inference"] > 0
+    assert sum(parts.values()) == pytest.approx(out["iteration_s"], abs=1e-3)
+    assert out["ratio"] == pytest.approx(out["env_steps_per_s"] / out["raw_env_steps_per_s"], 0.01)

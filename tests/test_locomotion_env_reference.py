@@ -121,3 +121,17 @@ def test_arm_draw_matches_drawing_robot_by_robot(clear: bool, reach: float) -> N
     env.idx.set_standing(env.model, d, z=cfg.nominal_height)
     mujoco.mj_kinematics(env.model, d)
     assert env.arm_reach(d) == pytest.approx(draw.arm_reach(d))
+
+
+def test_diverged_and_fell_flag_nan_inf_and_fast_dofs_as_the_elementwise_checks() -> None:
+    cfg = make_flat_cfg()
+    cfg.num_envs, cfg.randomization.num_model_variants = 5, 2
+    env = LocomotionEnv(cfg)
+    qv = env.qvel  # a view of the state
+    qv[1, 7], qv[2, 0], qv[3, 9] = np.nan, -np.inf, -150.0
+    env.state[4, env.qpos_adr + 8] = np.inf  # a position only
+    zeros = np.zeros(5)
+    fell, diverged = env._fell(zeros, env.cmd[:, 4].astype(float), zeros + 1.0, zeros > 0)
+    reference = ~np.isfinite(env.qvel).all(axis=1) | (np.abs(env.qvel).max(axis=1) > 100.0)
+    assert diverged.tolist() == reference.tolist() == [False, True, True, True, False]
+    assert fell.tolist() == [False, True, True, True, True]

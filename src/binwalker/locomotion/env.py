@@ -78,7 +78,7 @@ def _as_slice(index: np.ndarray) -> slice | np.ndarray:
 
 def _peak(sens: np.ndarray, channels: slice) -> np.ndarray:
     """Largest reading (N, k) of sensor `channels` over the physics steps of `sens`
-    (N, steps, nsensordata) (as `.max(axis=1)`, nan included, a quarter of its time)."""
+    (N, steps, nsensordata): `.max(axis=1)`, nan included, without its strided reduction."""
     out = sens[:, 0, channels].copy()
     for i in range(1, sens.shape[1]):
         np.maximum(out, sens[:, i, channels], out=out)

@@ -255,11 +255,14 @@ class _OffsetGrasp:
     def __init__(self, inner: Any) -> None:
         self.inner = inner
 
-    def start_grasp(self, kind: str, p_world: np.ndarray, axis_world: np.ndarray | None):
+    def start_grasp(
+        self, kind: str, p_world: np.ndarray, axis_world: np.ndarray | None, attempt=None
+    ):
         a = np.array([1.0, 0.0]) if axis_world is None else np.asarray(axis_world[:2], float)
         a = a / max(float(np.linalg.norm(a)), 1e-9)
         shift = 0.12 * np.array([-a[1], a[0], 0.0])
-        return self.inner.start_grasp(kind, np.asarray(p_world, float) + shift, axis_world)
+        p = np.asarray(p_world, float) + shift
+        return self.inner.start_grasp(kind, p, axis_world, attempt=attempt)
 
     def __getattr__(self, name: str) -> Any:
         return getattr(self.inner, name)

@@ -51,6 +51,7 @@ class FakeSession:
 
     def __init__(self, owner: FakeManipulator, p_world: np.ndarray) -> None:
         self.owner, self.p_world = owner, p_world
+        self.lost_at = p_world  # a dropped item falls back onto its spot (the world's)
         self.phase, self.failure, self.failure_kind = "ik", "", ""
         self.gripper = C.GRIPPER_Q_CLOSED
         self.t_phase = 0.0
@@ -89,8 +90,10 @@ class FakeManipulator:
     def __init__(self, misses: int = 0, drops: int = 0) -> None:
         self.misses, self.drops = misses, drops
         self.calls: list[str] = []
+        self.plans: list = []  # the attempt plan of each grasp session
 
-    def start_grasp(self, kind: str, p_world: np.ndarray, axis_world) -> FakeSession:
+    def start_grasp(self, kind: str, p_world: np.ndarray, axis_world, attempt=None) -> FakeSession:
+        self.plans.append(attempt)
         return FakeSession(self, p_world)
 
     def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:
@@ -304,19 +307,23 @@ def test_an_operator_count_ends_the_search_once_that_many_are_collected() -> Non
 
 @pytest.mark.parametrize("drops", [1, 3])
 def test_an_item_dropped_while_loading_is_tried_again_while_attempts_last(drops: int) -> None:
-    # The item falls back onto its spot (the world leaves it there); its track must stay open:
-    # failed, it took the new sightings and the item was never tried again.
+    # The item falls back onto its spot (the world leaves it there; the session says the
+    # gripper lost it there); its track must stay open: failed, it took the new sightings and
+    # the item was never tried again. Given up after its attempts, it is revisited once.
     manip = FakeManipulator(drops=drops)
     mission = _mission(manip)
     world = KinematicWorld([(1.5, 0.1)], Pose2D())
     _run(mission, world, manip, 200.0)
     (track,) = mission.tracks
     assert track.events.count("item dropped") == drops
+    outcomes = [a["outcome"] for a in track.attempts_detail]
+    assert outcomes == ["dropped"] * drops + ["held"]
+    assert track.status == TrackStatus.UNLOADED
     if drops < mission.cfg.grasp.max_attempts:
-        assert track.status == TrackStatus.UNLOADED and track.attempts == drops + 1
-    else:
-        assert track.status == TrackStatus.FAILED and track.failure == "item dropped"
-        assert track.attempts == mission.cfg.grasp.max_attempts
+        assert track.attempts == drops + 1 and track.revisits == 0
+    else:  # given up after its attempts, then revisited once before unloading: held then
+        assert track.events.count("revisit") == 1 and track.revisits == 1
+        assert track.attempts_spent == mission.cfg.grasp.max_attempts and track.attempts == 1
 
 
 def _first_loaded(mission: MissionController) -> bool:

@@ -135,6 +135,17 @@ def solve_grasp_chain(
 
 
 @dataclass(frozen=True)
+class GraspOptions:
+    """How to grasp, as a retry chooses it: `centroid` (ignore the item's axis), a further
+    wrist turn `wrist_offset` [rad] (see `plan_grasp`), and the ground height under the item
+    `ground_z_world` [m] (None: level with the ground under the base)."""
+
+    centroid: bool = False
+    wrist_offset: float = 0.0
+    ground_z_world: float | None = None
+
+
+@dataclass(frozen=True)
 class ManipulationCommand:
     """Targets for one control step: arm (6) + gripper [rad] as `q` (7,), and the base pose
     for the leg controller: height offset from C.NOMINAL_BASE_HEIGHT [m], pitch [rad]."""
@@ -155,8 +166,10 @@ class GraspExecutor:
         ik: ArmIK | None = None,
         base_offset_bias: float = 0.0,
         near_tolerance: float = 0.01,
+        grasp_options: GraspOptions | None = None,
     ) -> None:
         self.kind = kind
+        self.options = grasp_options or GraspOptions()
         self.pos_world = np.asarray(pos_world, float)
         self.axis_world = None if axis_world is None else np.asarray(axis_world, float)
         self.ik = ik or default_ik()
@@ -200,7 +213,11 @@ class GraspExecutor:
     def _plan_here(self, obs: RobotObs) -> GraspPlan:
         c = obs.world_to_ground(self.pos_world)
         a = None if self.axis_world is None else obs.world_dir_to_ground(self.axis_world)
-        return plan_grasp(self.kind, c, a)
+        opt = self.options
+        if opt.centroid:
+            a = None
+        gz = 0.0 if opt.ground_z_world is None else opt.ground_z_world - obs.ground_z
+        return plan_grasp(self.kind, c, a, ground_z=gz, wrist_offset=opt.wrist_offset)
 
     def _holds(self, obs: RobotObs) -> bool:
         """The gripper stopped on the item (not on air, not held open on top of it)."""
@@ -285,6 +302,9 @@ class GraspExecutor:
                     self._base = (C.NOMINAL_BASE_HEIGHT + self.base_offset_bias, 0.0)
                     self._start_primitive("litter-loading")
                     self._go("load")
+        elif s == "load" and obs.gripper >= CLOSED_ON_AIR:
+            # the jaws met: the item fell out here, on the way (not only seen at the end)
+            self._fail(f"item lost while loading (gripper {obs.gripper:.2f} rad)")
         elif s in ("load", "release", "rest"):
             assert self._runner is not None
             self._q_cmd = self._runner.step(dt)

@@ -131,6 +131,7 @@ def plan_grasp(
     ground_z: float = 0.0,
     tip_clearance: float | None = None,
     side_margin: float | None = None,
+    wrist_offset: float = 0.0,
 ) -> GraspPlan:
     """Top-down grasp of an item of `kind` centred at `c_ground` [m] with axis `axis_ground`.
 
@@ -138,7 +139,9 @@ def plan_grasp(
     centroid grasp whatever `axis_ground` says. tip_clearance: fixed-jaw tip above the ground
     [m]; default TIP_CLEARANCE, less for thin items (THIN_TIP_FRACTION of their thickness).
     side_margin: gap between the item and the fixed jaw [m]; default SIDE_MARGIN,
-    THIN_SIDE_MARGIN for thin items.
+    THIN_SIDE_MARGIN for thin items. wrist_offset: a further turn of the jaws about the
+    vertical [rad] (a retry: pi for the opposite jaw orientation), added to the yaw and the
+    wrist turn.
     """
     c = np.asarray(c_ground, float)
     if c.shape != (3,) or not np.all(np.isfinite(c)):
@@ -150,6 +153,10 @@ def plan_grasp(
         side_margin = THIN_SIDE_MARGIN if ls.thickness < THIN_ITEM else SIDE_MARGIN
     axis = None if not ls.has_axis or axis_ground is None else np.asarray(axis_ground, float)
     yaw, turn = grasp_yaw(c, axis)
+    if not np.isfinite(wrist_offset):
+        raise ValueError(f"wrist_offset must be finite [rad], got {wrist_offset!r}")
+    if wrist_offset:
+        yaw, turn = wrap(yaw + wrist_offset), wrap(turn + wrist_offset)
     R = top_down_rotation(yaw)
     width = item_width(kind)
     tool_z = ground_z + tip_clearance + (FIXED_JAW_TIP_X6 - TOOL_POS_LINK6[0])

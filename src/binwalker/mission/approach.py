@@ -14,11 +14,24 @@ from binwalker.mission.behaviours import approach_pose, room_beyond, servo_to_it
 from binwalker.mission.config import ApproachConfig, GraspConfig
 from binwalker.mission.interfaces import Proprio
 from binwalker.mission.navigation import Navigator
-from binwalker.mission.planning import TURN_DRIFT, OccupancyGrid, Twist, VelocityLimits, line_free
+from binwalker.mission.planning import (
+    TURN_DRIFT,
+    OccupancyGrid,
+    Twist,
+    VelocityLimits,
+    line_free,
+    wrap,
+)
 from binwalker.mission.targets import Targets
 from binwalker.world.scene import Pose2D
 
 Pose3 = tuple[float, float, float]  # x, y [m], yaw [rad]
+# a retry's base pose: the servo stops within PLAN_SERVO_STOP [m] of the planned stand-off,
+# and the grasp starts with the item within PLAN_STANDOFF_TOL of it and the heading within
+# PLAN_HEADING_TOL [rad] of the planned side's (approach poses come in 22.5 deg steps)
+PLAN_SERVO_STOP = 0.03
+PLAN_STANDOFF_TOL = 0.04
+PLAN_HEADING_TOL = math.radians(25.0)
 
 
 class Approach:
@@ -42,6 +55,10 @@ class Approach:
         self._targets, self._nav = targets, navigator
         self._grasp, self._cfg, self._velocity = grasp, cfg, velocity
         self.standoff = grasp.grasp_x
+        # a retry's plan (`use_plan`): the side to approach from (None: from where the robot
+        # is) and whether the grasp waits for the base to stand at the planned stand-off
+        self.heading: float | None = None
+        self.strict = False
         self._servo_refused = False  # the final servo was refused for this target (obstacle)
         self._servo_final = False  # servoing from the approach pose reached after a refusal
         # the approach pose itself, where the walk goes to a point `lookback_m` before it
@@ -51,13 +68,28 @@ class Approach:
         """A fresh approach to the target: nominal stand-off, the servo allowed again."""
         self._servo_refused = self._servo_final = False
         self.standoff = self._grasp.grasp_x
+        self.heading, self.strict = None, False
 
-    def reposition(self, k: int) -> None:
-        """The stand-off for the `k`-th repositioning after an IK failure: alternately 6 cm
-        closer and farther than nominal, inside the workspace."""
-        self.standoff = self._grasp.grasp_x + (-0.06 if k % 2 else 0.06)
+    def use_plan(self, standoff: float, heading: float | None) -> None:
+        """A retry's approach: stand-off `standoff` [m] (inside the workspace), from the side
+        whose base heading is `heading` [rad] (None: from where the robot stands). With a
+        heading the walk goes to that side's approach pose before any servo; the grasp waits
+        until the base stands there (`at_plan`)."""
         lo, hi = self._grasp.workspace_x
-        self.standoff = float(np.clip(self.standoff, lo + 0.01, hi - 0.01))
+        self.standoff = float(np.clip(standoff, lo + 0.01, hi - 0.01))
+        self.heading, self.strict = heading, True
+        self._servo_final = False
+        self._servo_refused = heading is not None
+
+    def at_plan(self, pr: Proprio) -> bool:
+        """The base stands as the retry planned: the item within `PLAN_STANDOFF_TOL` of the
+        stand-off, the base within `PLAN_HEADING_TOL` of the heading (always, without a plan)."""
+        if not self.strict:
+            return True
+        p = self._targets.in_base(pr)
+        if abs(float(p[0]) - self.standoff) > PLAN_STANDOFF_TOL:
+            return False
+        return self.heading is None or abs(wrap(pr.yaw - self.heading)) <= PLAN_HEADING_TOL
 
     def plan(self, pr: Proprio, why_not: str) -> None:
         """Walk to the approach pose (`goal`); none free: the walk is blocked with `why_not`."""
@@ -75,6 +107,8 @@ class Approach:
         assert target is not None
         item = (float(target.p_world[0]), float(target.p_world[1]))
         here = (float(pr.p_world[0]), float(pr.p_world[1]))
+        if self.heading is not None:  # the side chosen: directions nearest it first
+            here = (item[0] - math.cos(self.heading), item[1] - math.sin(self.heading))
         grid = self._nav.grids.walk
 
         def pose_on(g: OccupancyGrid) -> Pose3 | None:
@@ -140,8 +174,9 @@ class Approach:
             else:
                 ok = not self._servo_refused and self.servo_free(pose, sweep=True)
             if ok:
+                stop_x = PLAN_SERVO_STOP if self.strict else 0.05
                 return servo_to_item(
-                    p, self.standoff, self._velocity, 0.6 * self._grasp.workspace_y
+                    p, self.standoff, self._velocity, 0.6 * self._grasp.workspace_y, stop_x
                 )
             self._servo_refused = True
             end = self.end

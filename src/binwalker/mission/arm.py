@@ -52,7 +52,8 @@ class Arm:
         self.motion, self.motion_t0 = motion, t
 
     def start_grasp(self, target: Track | None, pr: Proprio) -> None:
-        """A grasp session for `target` (world-frame estimate), planned (IK) right away."""
+        """A grasp session for `target` (world-frame estimate, its attempt `plan`), planned
+        (IK) right away."""
         self.session, self.session_failure = None, ""
         if self.manipulator is None:
             self.session_failure = self.manipulation_reason
@@ -62,6 +63,7 @@ class Arm:
             target.kind,
             target.p_world.copy(),
             None if target.axis_world is None else target.axis_world.copy(),
+            attempt=target.plan,
         )
         self._step_session(pr, 0.0)
 
@@ -144,6 +146,11 @@ class Arm:
         if self.session is None or phase not in GRASP_PHASES or phase == "ik":
             return False
         return self.phase_past(phase) or self.session.phase == "failed"
+
+    @property
+    def lost_at(self):
+        """Where the session's gripper was when it lost the item (world (3,) [m]), or None."""
+        return None if self.session is None else getattr(self.session, "lost_at", None)
 
     @property
     def failure(self) -> str:

@@ -104,16 +104,20 @@ def unloading_poses(
 
 
 def servo_to_item(
-    p_base: np.ndarray, standoff: float, limits: VelocityLimits, stop_y: float
+    p_base: np.ndarray,
+    standoff: float,
+    limits: VelocityLimits,
+    stop_y: float,
+    stop_x: float = 0.05,
 ) -> Twist:
     """Final approach: drive the item's base-frame estimate to (standoff, 0) [m]; zero inside
-    |x - standoff| < 0.05 m and |y| < stop_y; otherwise commands no smaller than the policy
+    |x - standoff| < stop_x and |y| < stop_y; otherwise commands no smaller than the policy
     reliably tracks (0.1 m/s forward and sideways)."""
     ex, ey = float(p_base[0]) - standoff, float(p_base[1])
-    if abs(ex) < 0.05 and abs(ey) < stop_y:
+    if abs(ex) < stop_x and abs(ey) < stop_y:
         return Twist()
     e_yaw = math.atan2(ey, max(float(p_base[0]), 0.2))
-    vx = at_least(0.8 * ex, 0.1, limits.vx) if abs(ex) >= 0.05 else 0.0
+    vx = at_least(0.8 * ex, 0.1, limits.vx) if abs(ex) >= stop_x else 0.0
     vy = at_least(0.8 * ey, 0.1, limits.vy) if abs(ey) >= 0.03 else 0.0
     wz = float(np.clip(1.2 * e_yaw, -limits.wz, limits.wz))
     return Twist(vx, vy, wz)

@@ -23,6 +23,7 @@ from types import MappingProxyType
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.mission.approach import Approach
 from binwalker.mission.arm import Arm
+from binwalker.mission.attempts import Attempts, revisit_fits
 from binwalker.mission.body import BodyMonitor
 from binwalker.mission.config import MissionConfig
 from binwalker.mission.facts import MissionParts, build_facts, search_exhausted
@@ -45,7 +46,7 @@ from binwalker.mission.state_machine import (
 from binwalker.mission.station import Station
 from binwalker.mission.targets import Targets
 from binwalker.mission.teleop import Operator
-from binwalker.mission.tracks import Track
+from binwalker.mission.tracks import Track, TrackStatus
 from binwalker.robot import constants as C
 from binwalker.runtime.loop import Actuation
 from binwalker.world.scene import Pose2D
@@ -115,6 +116,7 @@ class MissionController:
         self.search = Search(world, self.navigator, cfg.search, cfg.tracking, velocity)
         self.targets = Targets(cfg.tracking, self.search.coverage, self.station)
         self.approach = Approach(self.targets, self.navigator, cfg.grasp, cfg.approach, velocity)
+        self.attempts = Attempts(self.targets, self.approach, self.grids, cfg.grasp)
         self._parts = MissionParts(
             cfg,
             self.body,
@@ -127,6 +129,7 @@ class MissionController:
             self.time_limit_s,
             self.can_walk,
             self.can_stand_up,
+            attempts=self.attempts,
         )
 
     # --- Brain protocol ------------------------------------------------------------------------
@@ -191,8 +194,12 @@ class MissionController:
         estimate to the station when the unloading deadline is to be checked."""
         if self.state in (S.APPROACH, S.REPOSITION):
             self.targets.keep_looking(pr)
+            if self.attempts.choose(pr):  # a retry's plan, from a fresh sighting
+                self.navigator.set_goal(None)
         self.search.relook_stale_tracks(self.targets.tracks, pr.t)
         exhausted = search_exhausted(self._parts, pr, self.state, self.t_state)
+        if self.state == S.SEARCH and exhausted:
+            self._revisit(pr)
         if not exhausted and self.station.pose is not None and self.targets.carrying:
             self.station.walk_estimate(pr)
 
@@ -213,6 +220,30 @@ class MissionController:
                 self._retry_station(pr, stall_s)  # the only way to unload: try another side
             else:
                 nav.block(f"no progress toward the goal for {stall_s:.0f} s")
+
+    def _revisit(self, pr: Proprio) -> None:
+        """Before unloading (or ending), an item given up is revisited once where the time
+        limit still allows it (`attempts.revisit_fits`)."""
+        if self.targets.revisit_open() or self.operator is not None or not self.can_walk:
+            return
+        st = self.station
+        walk_m = 0.0
+        if st.pose is not None:
+            walk_m = (
+                st.estimate.length_m
+                if st.estimate is not None
+                else math.hypot(st.pose.x - pr.p_world[0], st.pose.y - pr.p_world[1])
+            )
+        failed = TrackStatus.FAILED
+        open_ = [tr for tr in self.targets.tracks if tr.revisitable and tr.status == failed]
+        if not open_:
+            return
+        near = min(math.hypot(*(tr.p_world[:2] - pr.p_world[:2])) for tr in open_)
+        g = self.cfg.grasp
+        if revisit_fits(pr.t, near, walk_m, self.time_limit_s, self.cfg.station, g.max_attempts):
+            tr = self.targets.revisit(pr)
+            if tr is not None:
+                self.notes.append(f"t={pr.t:.1f} s: revisiting item {tr.id} given up before")
 
     def _retry_station(self, pr: Proprio, stall_s: float) -> None:
         robot = Pose2D(float(pr.p_world[0]), float(pr.p_world[1]), pr.yaw)
@@ -240,6 +271,7 @@ class MissionController:
                 None if target is None else target.id,
             )
         )
+        self.attempts.on_transition(tr, pr, self.arm)
         self.state, self.t_state = tr.target, pr.t
         self.arm.stop_motion()
         self.navigator.unblock()
@@ -257,17 +289,24 @@ class MissionController:
             "count_attempt": lambda pr, tr: targets.count_attempt(),
             "count_reposition": lambda pr, tr: targets.count_reposition(),
             "lose_target": lambda pr, tr: targets.lose("detection lost"),
+            # (given up, these are revisited once before unloading: `_revisit`)
             "fail_target_unreachable": lambda pr, tr: targets.fail(
-                nav.last_block or "walk blocked"
+                nav.last_block or "walk blocked", revisitable=True
             ),
             "fail_target_lost": lambda pr, tr: targets.fail("detection lost"),
-            "fail_target_no_reposition": lambda pr, tr: targets.fail("cannot reposition the base"),
-            "fail_target_ik": lambda pr, tr: targets.fail(f"IK infeasible: {arm.failure}"),
-            "fail_target_timeouts": lambda pr, tr: targets.fail(
-                f"grasp failed {n} times (timeouts)"
+            "fail_target_no_reposition": lambda pr, tr: targets.fail(
+                "cannot reposition the base", revisitable=True
             ),
-            "fail_target_missed": lambda pr, tr: targets.fail(f"missed grasp {n} times"),
-            "drop_target": lambda pr, tr: targets.drop(n),
+            "fail_target_ik": lambda pr, tr: targets.fail(
+                f"IK infeasible: {arm.failure}", revisitable=True
+            ),
+            "fail_target_timeouts": lambda pr, tr: targets.fail(
+                f"grasp failed {n} times (timeouts)", revisitable=True
+            ),
+            "fail_target_missed": lambda pr, tr: targets.fail(
+                f"missed grasp {n} times", revisitable=True
+            ),
+            "drop_target": self._drop_target,
             "load_target": lambda pr, tr: targets.load(),
             "mark_unloaded": lambda pr, tr: targets.unload_all(),
             "release_target_fell": lambda pr, tr: targets.release("robot fell"),
@@ -304,6 +343,12 @@ class MissionController:
             raise ValueError(f"actions not bound: {sorted(missing)}; not in the table: {unknown}")
         return actions
 
+    def _drop_target(self, pr: Proprio, tr: Transition) -> None:
+        """The item fell while loading: its track goes where it fell, to be looked for."""
+        where = self.attempts.drop_point(self.arm, pr)
+        self.targets.drop(self.cfg.grasp.max_attempts, where)
+        self.search.look_again_around(float(where[0]), float(where[1]))
+
     def _abort(self, reason: str) -> None:
         self.abort_reason = reason
 
@@ -311,6 +356,7 @@ class MissionController:
         """A fresh approach: none needed with the item already in the workspace; blocked if
         the robot cannot walk; the operator walks it himself."""
         self.approach.restart()
+        self.attempts.choose(pr)  # the plan (a retry's waits for a fresh sighting)
         g = self.cfg.grasp
         if self.targets.in_workspace(pr, g.workspace_x, g.workspace_y):
             self.navigator.set_goal(None)
@@ -320,10 +366,9 @@ class MissionController:
             self.approach.plan(pr, "no free pose to grasp the item from (map)")
 
     def _plan_reposition(self, pr: Proprio, tr: Transition) -> None:
-        """After an IK failure: an approach from another stand-off (`Approach.reposition`)."""
-        target = self.targets.target
-        assert target is not None
-        self.approach.reposition(target.repositions)
+        """After an IK failure: the approach of the next attempt's plan (another stand-off
+        or side, `retry.next_plan`)."""
+        self.attempts.choose(pr)
         if not self.can_walk:
             self.navigator.block(self.walk_reason)
             return

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from binwalker.mission.arm import Arm
+from binwalker.mission.attempts import Attempts
 from binwalker.mission.body import BodyMonitor
 from binwalker.mission.config import MissionConfig
 from binwalker.mission.interfaces import Proprio
@@ -38,6 +39,7 @@ class MissionParts:
     time_limit_s: float  # [s] of simulated time
     can_walk: bool
     can_stand_up: bool
+    attempts: Attempts | None = None  # None: grasps start without a plan to wait for
 
 
 def search_exhausted(parts: MissionParts, pr: Proprio, state: State, t_state: float) -> bool:
@@ -70,13 +72,16 @@ def build_facts(parts: MissionParts, pr: Proprio, state: State, t_state: float) 
     targets, arm, body, target = parts.targets, parts.arm, parts.body, parts.targets.target
     approaching = st in (S.APPROACH, S.REPOSITION)
     exhausted = search_exhausted(parts, pr, st, t_state)
-    unload_wanted = exhausted or time_to_unload(parts, pr)
+    # an item revisited before unloading (`MissionController._revisit`) is handled first
+    revisiting = targets.revisit_open()
+    unload_wanted = (exhausted and not revisiting) or time_to_unload(parts, pr)
     if parts.operator is not None and parts.operator.unload_requested(pr.t):
         unload_wanted = True
     in_workspace = (
         approaching
         and targets.in_workspace(pr, cfg.grasp.workspace_x, cfg.grasp.workspace_y)
         and body.settled(pr.t)
+        and (parts.attempts is None or parts.attempts.ready(pr))
     )
     at_station = st == S.WALK_TO_STATION and parts.station.arrived(
         pr, body.settled(pr.t), parts.navigator.t_progress

@@ -17,6 +17,8 @@ from typing import Protocol
 import mujoco
 import numpy as np
 
+from binwalker.mission.retry import AttemptPlan
+
 
 @dataclass(frozen=True)
 class CameraFrame:
@@ -97,7 +99,9 @@ class GraspSession(Protocol):
     """One pick-and-load of one item, stepped in simulated time by the mission.
 
     phase: one of GRASP_PHASES or "failed"; failure: why (when failed); failure_kind: "ik"
-    (no reachable grasp), "missed" (closed on air) or "dropped" (lost after closing).
+    (no reachable grasp), "missed" (closed on air) or "dropped" (lost after closing). A
+    session may also have `lost_at`: the world position (3,) [m] of the gripper when a
+    dropped item was lost (None: not known).
     """
 
     phase: str
@@ -117,11 +121,16 @@ class Manipulator(Protocol):
     """The manipulation layer as the mission uses it."""
 
     def start_grasp(
-        self, kind: str, p_world: np.ndarray, axis_world: np.ndarray | None
+        self,
+        kind: str,
+        p_world: np.ndarray,
+        axis_world: np.ndarray | None,
+        attempt: AttemptPlan | None = None,
     ) -> GraspSession:
         """A session that plans (IK with base height and pitch), reaches the pre-grasp,
         descends and closes, verifies and lifts, loads the item into the cabinet, opens the
-        gripper and returns to the rest pose. The item comes from perception (world frame)."""
+        gripper and returns to the rest pose. The item comes from perception (world frame);
+        `attempt` (None: the default grasp) gives the mode, wrist turn and ground height."""
         ...
 
     def primitive(self, name: str, start: ArmGoal, gripper: float) -> ArmMotion:

@@ -11,24 +11,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from binwalker.manipulation.executor import GraspExecutor
+from binwalker.manipulation.executor import GraspExecutor, GraspOptions
 from binwalker.manipulation.grasp import JAW_OPEN_NARROW
 from binwalker.manipulation.ik import ArmIK
 from binwalker.manipulation.primitives import make_primitive
 from binwalker.manipulation.sim import RobotObs
 from binwalker.manipulation.trajectory import JointTrajectory, min_jerk
 from binwalker.mission.interfaces import ArmGoal, ArmMotion, Proprio
+from binwalker.mission.litter_kinds import kind_of
+from binwalker.mission.retry import AttemptPlan
 from binwalker.robot import constants as C
-from binwalker.world.litter import LITTER_TYPES
 from binwalker.world.scene import Scene
 
-# Detector classes (perception) -> litter types (grasp geometry).
-CLASS_TO_KIND = {
-    "bottle": "bottle_500ml",
-    "crushed_bottle": "bottle_500ml_crushed",
-    "can": "can_330ml",
-    "cup": "cup",
-}
 BASE_RETURN_S = 1.2  # [s] for the base pose to go back to neutral during a primitive
 
 
@@ -83,6 +77,7 @@ class ExecutorSession:
         self.gripper = C.GRIPPER_Q_CLOSED
         self.failure = ""
         self.failure_kind = ""
+        self.lost_at: np.ndarray | None = None  # world position of the tool at a drop [m]
 
     @property
     def phase(self) -> str:
@@ -101,8 +96,19 @@ class ExecutorSession:
             before = self.ex.log[-2][1] if len(self.ex.log) >= 2 else "plan"
             self.failure = self.ex.failure
             self.failure_kind = _FAILURE_KIND.get(before, "missed")
+            if self.failure_kind == "dropped":
+                self.lost_at = self._tool_world(obs)
         self.gripper = float(cmd.q[6])
         return ArmGoal(cmd.q[:6].copy(), float(cmd.base_height_offset), float(cmd.base_pitch))
+
+    def _tool_world(self, obs: RobotObs) -> np.ndarray:
+        """The tool's position in the world frame [m] at the measured pose `obs`."""
+        q = np.concatenate([[obs.base_height, obs.base_pitch], obs.q_arm])
+        p, _ = self.ex.ik.tool_pose(q)
+        c, s = np.cos(obs.base_yaw), np.sin(obs.base_yaw)
+        x = obs.base_pos[0] + c * p[0] - s * p[1]
+        y = obs.base_pos[1] + s * p[0] + c * p[1]
+        return np.array([x, y, p[2] + obs.ground_z])
 
 
 class ManipulationAdapter:
@@ -116,10 +122,22 @@ class ManipulationAdapter:
         self.bias = base_offset_bias
 
     def start_grasp(
-        self, kind: str, p_world: np.ndarray, axis_world: np.ndarray | None
+        self,
+        kind: str,
+        p_world: np.ndarray,
+        axis_world: np.ndarray | None,
+        attempt: AttemptPlan | None = None,
     ) -> ExecutorSession:
+        opt = GraspOptions()
+        if attempt is not None:
+            opt = GraspOptions(attempt.mode == "centroid", attempt.wrist_yaw, attempt.ground_z)
         ex = GraspExecutor(
-            kind_of(kind), p_world, axis_world, ik=self.ik, base_offset_bias=self.bias
+            kind_of(kind),
+            p_world,
+            axis_world,
+            ik=self.ik,
+            base_offset_bias=self.bias,
+            grasp_options=opt,
         )
         return ExecutorSession(ex)
 
@@ -130,10 +148,3 @@ class ManipulationAdapter:
         traj = make_primitive(name, q_now, JAW_OPEN_NARROW)
         neutral = ArmGoal(start.q_arm, 0.0, 0.0)
         return _motion(name, traj, start, neutral, min(BASE_RETURN_S, traj.duration))
-
-
-def kind_of(cls: str) -> str:
-    """Litter type for a detector class (or a litter type passed through)."""
-    if cls in LITTER_TYPES:
-        return cls
-    return CLASS_TO_KIND.get(cls, "bottle_500ml")

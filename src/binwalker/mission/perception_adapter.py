@@ -12,7 +12,7 @@ from __future__ import annotations
 import mujoco
 
 from binwalker.mission.interfaces import ItemEstimate
-from binwalker.mission.manipulation_adapter import CLASS_TO_KIND
+from binwalker.mission.litter_kinds import CLASS_TO_KIND
 from binwalker.perception import (
     D435Config,
     GroundTruthSegmenter,

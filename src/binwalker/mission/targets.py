@@ -52,13 +52,13 @@ class Targets:
 
     def pick(self, pr: Proprio) -> Track | None:
         """The nearest pending track seen `min_hits` times and within 4 x `detection_lost_s`
-        (None: no candidate)."""
+        or being revisited (None: no candidate)."""
         best, best_d = None, math.inf
         for tr in self.tracks:
             if tr.status != TrackStatus.PENDING or tr.hits < self._cfg.min_hits:
                 continue
-            if pr.t - tr.last_seen > self._cfg.detection_lost_s * 4:
-                continue
+            if pr.t - tr.last_seen > self._cfg.detection_lost_s * 4 and not tr.revisits:
+                continue  # (an item revisited is looked for where it was last seen)
             d = float(np.linalg.norm(tr.p_world[:2] - pr.p_world[:2]))
             if d < best_d:
                 best, best_d = tr, d
@@ -129,12 +129,14 @@ class Targets:
         return tr is not None and t - max(tr.last_seen, self._t_look) <= self._cfg.detection_lost_s
 
     # --- how a target ends ---------------------------------------------------------------------
-    def fail(self, reason: str) -> None:
-        """Give the target up (FAILED, with `reason`)."""
+    def fail(self, reason: str, revisitable: bool = False) -> None:
+        """Give the target up (FAILED, with `reason`); `revisitable`: worth one more visit
+        before unloading (`revisit`), unless it had that already."""
         if self.target is not None:
             self.target.status = TrackStatus.FAILED
             self.target.failure = reason
             self.target.events.append(reason)
+            self.target.revisitable = revisitable and not self.target.revisits
         self.target = None
 
     def release(self, reason: str) -> None:
@@ -154,17 +156,43 @@ class Targets:
         else:
             self.release(reason)
 
-    def drop(self, max_attempts: int) -> None:
-        """The target fell on the way to the cabinet, near the robot and mostly back onto its
-        spot: the track (within the association gate) takes the new sightings, so it stays
-        open for another attempt while fewer than `max_attempts` were made (failed, it would
-        swallow them and the item would never be tried again)."""
+    def drop(self, max_attempts: int, where: np.ndarray | None = None) -> None:
+        """The target fell on the way to the cabinet: its track is moved to `where` (world
+        (3,) [m]: the gripper's position when the item was lost, or None: where it was), to
+        be looked for there and take the new sightings; it stays open for another attempt
+        while fewer than `max_attempts` were made (failed, it would swallow them and the item
+        would never be tried again)."""
         if self.target is None:
             return
+        if where is not None:
+            self.target.p_world = np.asarray(where, float).copy()
         if self.target.attempts < max_attempts:
             self.release("item dropped")
         else:
-            self.fail("item dropped")
+            self.fail("item dropped", revisitable=True)
+
+    def revisit(self, pr: Proprio) -> Track | None:
+        """Reopen the nearest item given up for a reason worth one more visit (`fail`'s
+        `revisitable`) and not yet revisited: PENDING again, its attempt, repositioning and
+        loss counters restarted, a fresh sighting needed before its next plan. None: none."""
+        cands = [t for t in self.tracks if t.status == TrackStatus.FAILED and t.revisitable]
+        if not cands:
+            return None
+        tr = min(cands, key=lambda t: float(np.linalg.norm(t.p_world[:2] - pr.p_world[:2])))
+        tr.status, tr.failure, tr.revisitable = TrackStatus.PENDING, None, False
+        tr.revisits += 1
+        tr.attempts_spent += tr.attempts
+        tr.attempts = tr.repositions = tr.losses = 0
+        tr.t_failed = pr.t
+        tr.events.append("revisit")
+        return tr
+
+    def revisit_open(self) -> bool:
+        """An item being revisited is still to be handled (pending or the target)."""
+        return any(
+            t.revisits and t.status in (TrackStatus.PENDING, TrackStatus.ACTIVE)
+            for t in self.tracks
+        )
 
     def load(self) -> None:
         """The target is in the cabinet (LOADED)."""

@@ -7,6 +7,8 @@ from enum import StrEnum
 
 import numpy as np
 
+from binwalker.mission.retry import AttemptPlan
+
 
 class TrackStatus(StrEnum):
     PENDING = "pending"  # seen, not yet handled
@@ -37,6 +39,22 @@ class Track:
     failure: str | None = None
     t_targeted: float | None = None
     events: list[str] = field(default_factory=list)
+    # retries (`mission.retry`): the plan of the attempt under way, the failed ones, how the
+    # last failed, when (a new plan waits for a sighting after that), one record per attempt
+    plan: AttemptPlan | None = None
+    failed_plans: list[AttemptPlan] = field(default_factory=list)
+    last_outcome: str = ""
+    t_failed: float | None = None
+    attempts_detail: list[dict] = field(default_factory=list)
+    # given up for a reason worth one more visit before unloading (`Targets.revisit`)
+    revisitable: bool = False
+    revisits: int = 0
+    attempts_spent: int = 0  # attempts before the revisit (the counters restart for it)
+
+    @property
+    def fresh(self) -> bool:
+        """Seen since the last failed attempt (or none failed)."""
+        return self.t_failed is None or self.last_seen > self.t_failed
 
 
 def update_tracks(

@@ -119,8 +119,10 @@ def first_plan(obs: Observation, limits: Limits) -> AttemptPlan:
 
 
 def _wrist_options(last: AttemptPlan) -> list[float]:
-    """The opposite jaw orientation, then a turn either way."""
-    return [wrap(last.wrist_yaw + d) for d in (math.pi, WRIST_STEP, -WRIST_STEP)]
+    """The opposite jaw orientation, a turn either way, the planned orientation; not the
+    last's."""
+    turns = (wrap(math.pi), WRIST_STEP, -WRIST_STEP, 0.0)
+    return [w for w in turns if abs(wrap(w - last.wrist_yaw)) >= WRIST_YAW_TOL]
 
 
 def _standoff_options(last: AttemptPlan, limits: Limits) -> list[float]:
@@ -144,8 +146,9 @@ def _mode_options(last: AttemptPlan, obs: Observation) -> list[str]:
     return [m for m in modes if m != last.mode]
 
 
-# which choice to change first, by how the last attempt ended: a miss or a drop is the jaws'
-# placement on the item (the wrist); an unreachable grasp or a stuck arm is where the base is
+# which choice to change, by how the last attempt ended: a miss or a drop is the jaws'
+# placement on the item (the wrist first); an unreachable grasp or a stuck arm is where the
+# base is. The k-th retry starts at the k-th entry (cyclically): the choices alternate
 RULE_ORDER = {
     "missed": ("wrist", "standoff", "heading", "mode"),
     "dropped": ("wrist", "mode", "standoff", "heading"),
@@ -155,10 +158,11 @@ RULE_ORDER = {
 
 
 def candidates(
-    last: AttemptPlan, outcome: str, obs: Observation, limits: Limits
+    last: AttemptPlan, outcome: str, obs: Observation, limits: Limits, k: int = 1
 ) -> list[AttemptPlan]:
     """Plans changing one choice of `last`, in the order the rule tries them for `outcome`
-    (`RULE_ORDER`), then plans changing several; all derived from `obs`."""
+    (`RULE_ORDER`, turned by `k`: the k-th retry changes the k-th choice first), then plans
+    changing several; all derived from `obs`."""
     base = replace(last, item=obs.item, ground_z=obs.ground_z)
     if not obs.has_axis and base.mode == "axis":
         base = replace(base, mode="centroid")  # no axis seen this time: a centroid grasp
@@ -169,6 +173,8 @@ def candidates(
         "mode": [replace(base, mode=m) for m in _mode_options(last, obs)],
     }
     order = RULE_ORDER.get(outcome, RULE_ORDER["missed"])
+    turn = (k - 1) % len(order)
+    order = order[turn:] + order[:turn]
     out = [base] + [p for key in order for p in options[key]]
     wrists = [last.wrist_yaw, *_wrist_options(last)]
     standoffs = [last.standoff, *_standoff_options(last, limits)]
@@ -183,13 +189,14 @@ def next_plan(
     failed: Sequence[AttemptPlan], outcome: str, obs: Observation, limits: Limits
 ) -> AttemptPlan | None:
     """The next attempt's plan, derived from `obs`: the first plan with no failures, else the
-    first candidate (`candidates` of the last failed plan for its `outcome`) that differs from
-    every failed plan; None when no choice is left untried."""
+    first candidate (`candidates` of the last failed plan for its `outcome`, the k-th retry
+    with k = len(failed)) that differs from every failed plan; None when no choice is left
+    untried."""
     if outcome not in OUTCOMES:
         raise ValueError(f"outcome must be one of {OUTCOMES}, got {outcome!r}")
     if not failed:
         return first_plan(obs, limits)
-    for plan in candidates(failed[-1], outcome, obs, limits):
+    for plan in candidates(failed[-1], outcome, obs, limits, len(failed)):
         if differs_from_all(plan, failed):
             return plan
     return None

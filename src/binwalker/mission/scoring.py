@@ -10,7 +10,7 @@ entered the cabinet [s of sim time].
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 
 import mujoco
 import numpy as np
@@ -94,6 +94,12 @@ class Scorer:
 
 @dataclass
 class ItemReport:
+    """One true item's outcome. attempts: grasp attempts on its track, a revisit's included;
+    revisited: it was given up and visited once more before unloading; attempts_detail: one
+    record per attempt (IK failures included): start time `t` [s], its plan (`mode`,
+    `wrist_yaw_deg` from the planned grasp orientation, `standoff_m`, `approach_heading_deg`,
+    `ground_z_m` under the item), `revisit` and `outcome` (see `mission.retry.OUTCOMES`)."""
+
     type: str
     collected: bool
     unloaded: bool
@@ -101,6 +107,8 @@ class ItemReport:
     cycle_time_s: float | None
     failure: str | None
     detected: bool
+    revisited: bool = False
+    attempts_detail: list[dict] = field(default_factory=list)
 
 
 def item_reports(
@@ -139,10 +147,12 @@ def item_reports(
                 type=it.kind,
                 collected=collected,
                 unloaded=unloaded,
-                attempts=0 if best is None else best.attempts,
+                attempts=0 if best is None else best.attempts + best.attempts_spent,
                 cycle_time_s=cycle,
                 failure=failure,
                 detected=best is not None,
+                revisited=best is not None and best.revisits > 0,
+                attempts_detail=[] if best is None else [dict(a) for a in best.attempts_detail],
             )
         )
     return out

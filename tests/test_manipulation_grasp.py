@@ -127,3 +127,27 @@ def test_side_margin_can_be_set() -> None:
     plan = plan_grasp("bottle_500ml_crushed", c, None, side_margin=0.01)
     centre_l6 = plan.R_tool.T @ (c - plan.grasp.p_ground) + np.asarray(TOOL_POS_LINK6)
     assert centre_l6[2] == pytest.approx(JAW_FACE_Z + plan.width / 2 + 0.01)
+
+
+def test_a_wrist_offset_turns_the_jaws_about_the_vertical() -> None:
+    c = np.array([0.62, 0.05, 0.0325])
+    axis = np.array([0.0, 1.0, 0.0])
+    base = plan_grasp("bottle_500ml", c, axis)
+    flipped = plan_grasp("bottle_500ml", c, axis, wrist_offset=np.pi)
+    assert wrap(flipped.yaw - base.yaw) == pytest.approx(-np.pi)
+    assert wrap(flipped.wrist_turn - base.wrist_turn) == pytest.approx(-np.pi)
+    # the opposite jaw orientation: the fixed jaw on the item's other side, centre unchanged
+    off = base.grasp.p_ground[:2] - c[:2]
+    off_f = flipped.grasp.p_ground[:2] - c[:2]
+    assert np.dot(off, off_f) < 0.0
+    turned = plan_grasp("bottle_500ml", c, axis, wrist_offset=np.radians(30))
+    assert wrap(turned.yaw - base.yaw) == pytest.approx(np.radians(30))
+    with pytest.raises(ValueError, match="wrist_offset"):
+        plan_grasp("bottle_500ml", c, axis, wrist_offset=float("nan"))
+
+
+def test_the_ground_under_the_item_sets_the_grasp_height() -> None:
+    c = np.array([0.62, 0.0, 0.0325 + 0.05])  # on a 5 cm bump
+    flat = plan_grasp("bottle_500ml", c, np.array([0.0, 1.0, 0.0]))
+    bump = plan_grasp("bottle_500ml", c, np.array([0.0, 1.0, 0.0]), ground_z=0.05)
+    assert bump.grasp.p_ground[2] - flat.grasp.p_ground[2] == pytest.approx(0.05)

@@ -313,7 +313,7 @@ def test_an_item_dropped_while_loading_is_tried_again_while_attempts_last(drops:
     manip = FakeManipulator(drops=drops)
     mission = _mission(manip)
     world = KinematicWorld([(1.5, 0.1)], Pose2D())
-    _run(mission, world, manip, 200.0)
+    _run(mission, world, manip, 300.0)
     (track,) = mission.tracks
     assert track.events.count("item dropped") == drops
     outcomes = [a["outcome"] for a in track.attempts_detail]

@@ -286,3 +286,27 @@ def test_the_report_lists_each_attempt_and_the_revisit() -> None:
     keys = {"t", "mode", "wrist_yaw_deg", "standoff_m", "approach_heading_deg", "ground_z_m"}
     assert all(keys | {"outcome"} <= a.keys() for a in item.attempts_detail)
     assert item.failure is not None  # the existing keys as before
+
+
+def test_the_executor_grasps_as_the_attempt_says_and_sees_a_drop_while_loading() -> None:
+    from binwalker.manipulation.executor import GraspExecutor, GraspOptions
+    from binwalker.manipulation.sim import RobotObs
+    from binwalker.robot import constants as C
+
+    item, axis = np.array([0.62, 0.0, 0.0325 + 0.04]), np.array([0.0, 1.0, 0.0])
+    obs = RobotObs(C.ARM_REST_Q.copy(), C.GRIPPER_Q_CLOSED, np.array([0.0, 0.0, 0.35]), np.eye(3))
+    plain = GraspExecutor("bottle_500ml", item, axis)
+    opt = GraspOptions(centroid=True, wrist_offset=math.pi, ground_z_world=0.04)
+    chosen = GraspExecutor("bottle_500ml", item, axis, ik=plain.ik, grasp_options=opt)
+    a, b = plain._plan_here(obs), chosen._plan_here(obs)
+    assert a.axis is not None and b.axis is None  # centroid: the axis is not used
+    assert b.grasp.p_ground[2] - a.grasp.p_ground[2] == pytest.approx(0.04)
+    # loading: the jaws meeting mid-swing is a drop there and then
+    chosen.update(0.002, obs)  # the plan step (its result does not matter here)
+    chosen.state, chosen._q_cmd = "load", np.append(C.ARM_REST_Q, 0.1)
+    chosen._start_primitive("litter-loading")
+    held = RobotObs(C.ARM_REST_Q.copy(), -0.6, np.array([0.0, 0.0, 0.35]), np.eye(3))
+    chosen.update(0.002, held)
+    assert chosen.state == "load"
+    chosen.update(0.002, RobotObs(C.ARM_REST_Q.copy(), 0.0, np.array([0.0, 0.0, 0.35]), np.eye(3)))
+    assert chosen.state == "failed" and "lost while loading" in chosen.failure

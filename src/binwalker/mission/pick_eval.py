@@ -18,6 +18,8 @@ Per trial (`trial_record`), from the run report:
 - `first_attempt_success`: success with one attempt and no drop.
 - `drops`: grasps verified as holding (entries into litter-loading) after which the item did
   not reach the cabinet: lost in the lift or the carry, or released beside the cabinet.
+- `attempts_detail` / `revisited`: the item's per-attempt plans and outcomes and whether it
+  was revisited, from the run report (`scoring.ItemReport`).
 - `cycle_time_s`: from choosing the item as target to the item inside the cabinet [s of
   simulated time] (None when the item was collected under no track of its own).
 - `failure` / `failure_detail`: why a failed trial failed (the item's failure in the report,
@@ -169,6 +171,9 @@ def trial_record(job: PickJob, report: dict[str, Any]) -> dict[str, Any]:
         "sim_time_s": report["sim_time_s"],
         "wall_time_s": report["wall_time_s"],
         "scenario_yaml": None if success else dump(job.scenario),
+        # each attempt's plan and outcome on the item, and whether it was revisited
+        "attempts_detail": list(item.get("attempts_detail", [])),
+        "revisited": bool(item.get("revisited", False)),
     }
 
 

@@ -137,7 +137,7 @@ class Attempts:
         target = self._targets.target
         if target is None or target.plan is None:
             return
-        if tr.target == S.IK and self._open is None:
+        if tr.target == S.IK:
             obs = observation(target, pr)
             target.plan = replace(target.plan, item=obs.item, ground_z=obs.ground_z)
             if not self._approach.strict:  # the side was not chosen: the one walked to

@@ -16,6 +16,7 @@ from binwalker.mission.retry import (
     FLAT_TOL,
     HEADING_TOL,
     OUTCOMES,
+    SIDE_MIN_TURN,
     AttemptPlan,
     Limits,
     Observation,
@@ -80,7 +81,7 @@ def test_after_misses_the_choices_alternate_jaws_stand_off_side_mode() -> None:
     assert (b.standoff, b.mode, b.approach_heading) == (a.standoff, a.mode, a.approach_heading)
     # then the stand-off changes (nearer), then the side, then the mode, then the jaws again
     assert c.standoff == pytest.approx(0.58) and c.wrist_yaw == b.wrist_yaw
-    assert abs(wrap(d.approach_heading - c.approach_heading)) >= HEADING_TOL
+    assert abs(wrap(d.approach_heading - c.approach_heading)) >= SIDE_MIN_TURN  # another side
     assert d.standoff == c.standoff and d.mode == c.mode
     assert (e.mode, f.mode) == ("centroid", "centroid") and a.mode == "axis"
     assert abs(wrap(f.wrist_yaw - e.wrist_yaw)) >= math.radians(29)
@@ -89,7 +90,16 @@ def test_after_misses_the_choices_alternate_jaws_stand_off_side_mode() -> None:
 def test_after_an_ik_failure_the_stand_off_changes_first_then_the_side() -> None:
     a, b, c = _chain("ik_failed", 3, _obs())
     assert b.standoff == pytest.approx(0.58) and b.wrist_yaw == a.wrist_yaw
-    assert abs(wrap(c.approach_heading - a.approach_heading)) >= HEADING_TOL
+    assert abs(wrap(c.approach_heading - a.approach_heading)) >= SIDE_MIN_TURN
+
+
+def test_after_an_ik_failure_of_a_turned_wrist_the_wrist_changes_first() -> None:
+    a = first_plan(_obs(), LIMITS)
+    b = next_plan([a], "missed", _obs(), LIMITS)  # the opposite jaw orientation
+    assert b is not None and abs(b.wrist_yaw) == pytest.approx(math.pi)
+    c = next_plan([a, b], "ik_failed", _obs(), LIMITS)  # out of the wrist's reach
+    assert c is not None and c.wrist_yaw == pytest.approx(math.radians(30))
+    assert (c.standoff, c.approach_heading) == (b.standoff, b.approach_heading)
     assert all(LIMITS.standoff_range[0] <= p.standoff <= LIMITS.standoff_range[1] for p in (b, c))
 
 
@@ -143,6 +153,9 @@ def test_the_ground_under_an_item_comes_from_depth_where_it_departs_from_the_map
     assert ground_under_item(0.0325 + 0.01, 0.0325, 0.0) == 0.0  # within depth's noise
     assert ground_under_item(0.0325 + 0.06, 0.0325, 0.0) == pytest.approx(0.06)  # on a bump
     assert ground_under_item(0.0325 - 0.05, 0.0325, 0.0) == pytest.approx(-0.05)
+    # 9.5 cm up: not a bottle lying on the ground (on end, or seen in the jaws): the map's
+    assert ground_under_item(0.0325 + 0.095, 0.0325, 0.0) == 0.0
+    assert ground_under_item(0.0325 + 0.095, 0.0325, 0.04) == pytest.approx(0.095)
     assert FLAT_TOL < 0.05
 
 

@@ -78,6 +78,7 @@ class Approach:
         lo, hi = self._grasp.workspace_x
         self.standoff = float(np.clip(standoff, lo + 0.01, hi - 0.01))
         self.heading, self.strict = heading, True
+        self.end = None  # the side's approach pose is found again (`goal`)
         self._servo_final = False
         self._servo_refused = heading is not None
 
@@ -89,7 +90,11 @@ class Approach:
         p = self._targets.in_base(pr)
         if abs(float(p[0]) - self.standoff) > PLAN_STANDOFF_TOL:
             return False
-        return self.heading is None or abs(wrap(pr.yaw - self.heading)) <= PLAN_HEADING_TOL
+        if self.heading is None:
+            return True
+        # the side's approach pose, as found on the map (the planned heading where free)
+        heading = self.end[2] if self.end is not None else self.heading
+        return abs(wrap(pr.yaw - heading)) <= PLAN_HEADING_TOL
 
     def plan(self, pr: Proprio, why_not: str) -> None:
         """Walk to the approach pose (`goal`); none free: the walk is blocked with `why_not`."""

@@ -17,7 +17,8 @@ import numpy as np
 
 from binwalker.mission.approach import Approach
 from binwalker.mission.arm import Arm
-from binwalker.mission.config import GraspConfig, StationConfig
+from binwalker.mission.behaviours import room_beyond
+from binwalker.mission.config import ApproachConfig, GraspConfig, StationConfig
 from binwalker.mission.interfaces import Proprio
 from binwalker.mission.litter_kinds import kind_of
 from binwalker.mission.navigation import MissionGrids
@@ -54,15 +55,22 @@ def observation(track: Track, pr: Proprio) -> Observation:
     return Observation(float(track.last_seen), item, ground, has_axis, bearing)
 
 
-def free_headings(grids: MissionGrids, item: tuple[float, float], standoff: float) -> tuple:
+def free_headings(
+    grids: MissionGrids, item: tuple[float, float], standoff: float, cfg: ApproachConfig
+) -> tuple[float, ...]:
     """Base headings [rad] from which the item can be faced at `standoff` with the base on
-    free ground of the walking map."""
-    out = []
+    free ground of the walking map and, where any has it, room beyond the item for the
+    loading sweep: the approach poses `behaviours.approach_pose` would walk to."""
+    free = []
     for k in range(HEADINGS):
         h = wrap(2 * math.pi * k / HEADINGS)
         if grids.walk.is_free(item[0] - standoff * math.cos(h), item[1] - standoff * math.sin(h)):
-            out.append(h)
-    return tuple(out)
+            free.append(h)
+    room = [room_beyond(grids.walk, item, h, cfg.sweep_m) for h in free]
+    ok = [h for h, m in zip(free, room, strict=True) if m >= cfg.sweep_clearance]
+    if ok or not free:
+        return tuple(ok)
+    return (free[int(np.argmax(room))],)
 
 
 def outcome_of(tr: Transition, arm: Arm) -> str | None:
@@ -89,16 +97,23 @@ class Attempts:
     """Plans, applies and records the grasp attempts on `targets.target`."""
 
     def __init__(
-        self, targets: Targets, approach: Approach, grids: MissionGrids, grasp: GraspConfig
+        self,
+        targets: Targets,
+        approach: Approach,
+        grids: MissionGrids,
+        grasp: GraspConfig,
+        approach_cfg: ApproachConfig,
     ) -> None:
         self._targets, self._approach, self._grids, self._grasp = targets, approach, grids, grasp
+        self._approach_cfg = approach_cfg
         self._open: dict | None = None  # the record of the attempt under way
 
     def limits(self, item: tuple[float, float]) -> Limits:
         g = self._grasp
         lo, hi = g.workspace_x
         rng = (lo + 0.01, hi - 0.01)
-        return Limits(g.grasp_x, rng, free_headings(self._grids, item, g.grasp_x))
+        sides = free_headings(self._grids, item, g.grasp_x, self._approach_cfg)
+        return Limits(g.grasp_x, rng, sides)
 
     def choose(self, pr: Proprio) -> bool:
         """Choose the target's next plan if it has none and its track is fresh, and apply it

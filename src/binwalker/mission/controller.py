@@ -116,7 +116,7 @@ class MissionController:
         self.search = Search(world, self.navigator, cfg.search, cfg.tracking, velocity)
         self.targets = Targets(cfg.tracking, self.search.coverage, self.station)
         self.approach = Approach(self.targets, self.navigator, cfg.grasp, cfg.approach, velocity)
-        self.attempts = Attempts(self.targets, self.approach, self.grids, cfg.grasp)
+        self.attempts = Attempts(self.targets, self.approach, self.grids, cfg.grasp, cfg.approach)
         self._parts = MissionParts(
             cfg,
             self.body,

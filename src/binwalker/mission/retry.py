@@ -28,7 +28,11 @@ STANDOFF_TOL = 0.01
 HEADING_TOL = math.radians(20.0)
 WRIST_STEP = math.radians(30.0)  # the wrist's turn either way from the previous plan
 STANDOFF_STEP = 0.07  # nearer / farther than nominal [m]
-FLAT_TOL = 0.02  # [m] depth's ground estimate this close to the map's: the map's is used
+# [m] depth's ground estimate this close to the map's: the map's is used; farther than
+# GROUND_MAX_DEV from it: not an item lying on the ground (stood on end, seen in the jaws)
+FLAT_TOL = 0.025
+GROUND_MAX_DEV = 0.08
+SIDE_MIN_TURN = math.radians(60.0)  # another side of the item: the heading turned this much
 
 
 def wrap(a: float) -> float:
@@ -95,10 +99,12 @@ class Observation:
 
 def ground_under_item(item_z: float, rest_height: float, map_ground_z: float) -> float:
     """The ground height under an item [m] from depth: its estimated centre height less its
-    resting half-height, or the prior map's ground `map_ground_z` where the two agree within
-    `FLAT_TOL` (depth's centre estimate is noisier than a known flat floor)."""
+    resting half-height; the prior map's ground `map_ground_z` where the two agree within
+    `FLAT_TOL` (depth's centre estimate is noisier than a known flat floor) or differ by more
+    than `GROUND_MAX_DEV` (the estimate is not of an item lying on the ground)."""
     depth = item_z - rest_height
-    return map_ground_z if abs(depth - map_ground_z) <= FLAT_TOL else depth
+    dev = abs(depth - map_ground_z)
+    return depth if FLAT_TOL < dev <= GROUND_MAX_DEV else map_ground_z
 
 
 @dataclass(frozen=True)
@@ -136,9 +142,11 @@ def _standoff_options(last: AttemptPlan, limits: Limits) -> list[float]:
 
 
 def _heading_options(last: AttemptPlan, limits: Limits) -> list[float]:
-    """Free headings on other sides of the item, the nearest turn from the last first."""
-    other = [h for h in limits.free_headings if abs(wrap(h - last.approach_heading)) >= HEADING_TOL]
-    return sorted(other, key=lambda h: abs(wrap(h - last.approach_heading)))
+    """Free headings on other sides of the item (turned at least `SIDE_MIN_TURN` from the
+    last), a quarter turn either way first, then the far side."""
+    turns = [(h, abs(wrap(h - last.approach_heading))) for h in limits.free_headings]
+    other = [(h, d) for h, d in turns if d >= SIDE_MIN_TURN]
+    return [h for h, d in sorted(other, key=lambda hd: abs(hd[1] - math.pi / 2))]
 
 
 def _mode_options(last: AttemptPlan, obs: Observation) -> list[str]:
@@ -175,6 +183,8 @@ def candidates(
     order = RULE_ORDER.get(outcome, RULE_ORDER["missed"])
     turn = (k - 1) % len(order)
     order = order[turn:] + order[:turn]
+    if outcome == "ik_failed" and abs(last.wrist_yaw) >= WRIST_YAW_TOL:
+        order = ("wrist", *(o for o in order if o != "wrist"))  # a turned wrist out of reach
     out = [base] + [p for key in order for p in options[key]]
     wrists = [last.wrist_yaw, *_wrist_options(last)]
     standoffs = [last.standoff, *_standoff_options(last, limits)]

@@ -148,7 +148,7 @@ class Arm:
         return self.phase_past(phase) or self.session.phase == "failed"
 
     @property
-    def lost_at(self):
+    def lost_at(self) -> np.ndarray | None:
         """Where the session's gripper was when it lost the item (world (3,) [m]), or None."""
         return None if self.session is None else getattr(self.session, "lost_at", None)
 

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from binwalker.mission.interfaces import ItemEstimate
-from binwalker.mission.manipulation_adapter import CLASS_TO_KIND
+from binwalker.mission.litter_kinds import CLASS_TO_KIND
 from binwalker.perception import (
     D435Config,
     GroundTruthSegmenter,

@@ -183,6 +183,9 @@ def test_the_runtime_loop_gives_the_mission_the_state_sources_pose() -> None:
         def pose(self) -> tuple[np.ndarray, np.ndarray]:
             return np.array([1.0, 2.0, 0.4]), np.eye(3)
 
+        def take_shift(self) -> np.ndarray | None:  # the map moved once, on the first tick
+            return np.eye(3) * 2.0 if self.steps <= 10 else None
+
     class Idle:
         wants_perception = False
         finished = False
@@ -193,6 +196,9 @@ def test_the_runtime_loop_gives_the_mission_the_state_sources_pose() -> None:
             self.seen = proprio
             return Actuation(BaseCommand(), None, None)
 
+        def shift_map(self, D: np.ndarray) -> None:
+            self.shifts = [*getattr(self, "shifts", []), D]
+
     state, brain = Shifted(), Idle()
     loop = RuntimeLoop(
         scene.model, data, scene.index, StandingLegs(scene.model, scene.index), brain, state=state
@@ -200,3 +206,5 @@ def test_the_runtime_loop_gives_the_mission_the_state_sources_pose() -> None:
     loop.control_tick()
     assert state.steps == loop.control_decimation
     assert np.allclose(brain.seen.p_world, (1.0, 2.0, 0.4)) and brain.seen.yaw == 0.0
+    loop.control_tick()  # the map's move reaches the mission once
+    assert len(brain.shifts) == 1 and brain.shifts[0][0, 0] == 2.0

@@ -141,3 +141,19 @@ def test_a_blocked_view_moves_closer_or_aside_still_facing_the_tag() -> None:
     assert v.pose.x >= 4.45 and 0.9 <= T0[0, 3] - v.pose.x < 1.3
     to_tag = T0[:2, 3] - (v.pose.x, v.pose.y)
     assert math.atan2(to_tag[1], to_tag[0]) == pytest.approx(v.pose.yaw)
+
+
+def test_a_fix_moves_what_the_robot_holds_with_the_map_so_it_stays_put_in_odometry(picnic):
+    from binwalker.estimation.localisation import apply, shift_axis, shift_point
+
+    scene, data, camera, loc = _localiser_in_front_of_tag(picnic, 1.0, drift=(0.1, 0.05))
+    assert loc.take_shift() is None  # nothing moved yet
+    p_odom, a_odom = np.array([7.0, -1.0, 0.03]), np.array([1.0, 0.0, 0.0])
+    held, _ = apply(loc.localiser.applied, p_odom, np.eye(3))  # a track, as believed in the map
+    _look(data, camera, loc, 6)
+    D = loc.take_shift()
+    assert D is not None and loc.take_shift() is None
+    now, R_now = apply(loc.localiser.applied, p_odom, np.eye(3))
+    assert np.allclose(shift_point(D, held), now, atol=1e-9)
+    assert np.allclose(shift_axis(D, a_odom), R_now @ a_odom, atol=1e-9)
+    assert np.linalg.norm((now - held)[:2]) > 0.05  # the fix did move the map

@@ -104,6 +104,28 @@ def apply(c: np.ndarray, p_odom: np.ndarray, R_odom: np.ndarray):
     return Rz @ p_odom + np.array([c[0], c[1], 0.0]), Rz @ R_odom
 
 
+def planar(c: np.ndarray) -> np.ndarray:
+    """The (3, 3) homogeneous transform of a planar correction (x, y, yaw): map from odometry."""
+    cy, sy = math.cos(float(c[2])), math.sin(float(c[2]))
+    return np.array([[cy, -sy, float(c[0])], [sy, cy, float(c[1])], [0.0, 0.0, 1.0]])
+
+
+def shift_point(D: np.ndarray, p: np.ndarray) -> np.ndarray:
+    """Point p (3,) moved by the planar transform D (3, 3) (height unchanged)."""
+    q = np.array(p, float)
+    q[:2] = D[:2, :2] @ q[:2] + D[:2, 2]
+    return q
+
+
+def shift_axis(D: np.ndarray, a: np.ndarray | None) -> np.ndarray | None:
+    """Direction a (3,) turned by the planar transform D (3, 3)."""
+    if a is None:
+        return None
+    b = np.array(a, float)
+    b[:2] = D[:2, :2] @ b[:2]
+    return b
+
+
 class Localiser:
     """The map-frame pose of the base: an odometry source plus a correction from tag fixes.
 

@@ -22,7 +22,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from binwalker.estimation.localisation import Localiser, LocaliserConfig, apply, wrap
+from binwalker.estimation.localisation import (
+    Localiser,
+    LocaliserConfig,
+    apply,
+    planar,
+    wrap,
+)
 from binwalker.estimation.onboard import Onboard
 from binwalker.perception.tags import detect_tags
 
@@ -56,6 +62,7 @@ class TagLocaliser:
         self.T_base_cam = np.asarray(T_base_cam, float)
         self.K = np.asarray(K, float)
         self.image_size = image_size
+        self._shift_from = self.localiser.applied.copy()  # the correction `take_shift` last saw
         self.frames_looked = 0
         self.detections = 0
         self.fix_times: list[float] = []  # times of the accepted fixes [s]
@@ -74,6 +81,17 @@ class TagLocaliser:
     @property
     def tag_rejected(self) -> int:
         return self.localiser.tag_rejected
+
+    def take_shift(self) -> np.ndarray | None:
+        """The planar move of the map frame since the last call, as a (3, 3) homogeneous
+        transform taking points believed in the map frame then to the map frame now (None: no
+        move). What the robot holds of the world in its odometry (litter tracks) stays put in
+        the odometry frame when a fix moves the map: apply this to it."""
+        c0, c1 = self._shift_from, self.localiser.applied
+        if np.allclose(c0, c1, atol=1e-9):
+            return None
+        self._shift_from = c1.copy()
+        return planar(c1) @ np.linalg.inv(planar(c0))
 
     # --- looking at tags ------------------------------------------------------------------
     def tags_in_view(self) -> list[int]:

@@ -20,6 +20,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
 
+import numpy as np
+
+from binwalker.estimation.localisation import shift_axis, shift_point
 from binwalker.locomotion.interface import BaseCommand
 from binwalker.mission.approach import Approach
 from binwalker.mission.arm import Arm
@@ -162,6 +165,14 @@ class MissionController:
             if self.finished:
                 break
         return self._act(proprio)
+
+    def shift_map(self, D: np.ndarray) -> None:
+        """A tag fix moved the map frame by the planar transform D (3, 3): the litter tracks,
+        held in the odometry frame, move with it (the prior map stays in the map frame)."""
+        for tr in self.targets.tracks:
+            tr.p_world = shift_point(D, tr.p_world)
+            tr.first_p_world = shift_point(D, tr.first_p_world)
+            tr.axis_world = shift_axis(D, tr.axis_world)
 
     # --- what the mission holds ----------------------------------------------------------------
     @property

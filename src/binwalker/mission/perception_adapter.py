@@ -70,6 +70,15 @@ class PerceptionPerceiver:
     def reset(self) -> None:
         self.perception.reset()
 
+    def shift_map(self, D: np.ndarray) -> None:
+        """Move the tracker's tracks (held in the believed map frame) by the planar transform
+        D (3, 3) a tag fix applied to the map frame: they stay put in the odometry frame."""
+        from binwalker.estimation.localisation import shift_axis, shift_point
+
+        for tr in self.perception.tracker.tracks:
+            tr.p = shift_point(D, tr.p)
+            tr.axis = shift_axis(D, tr.axis)
+
     def process(self, frame: RgbdFrame) -> list[ItemEstimate]:
         out = []
         for est in self.perception.update_frame(frame):

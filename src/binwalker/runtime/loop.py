@@ -150,7 +150,9 @@ class StateSource(Protocol):
     (`estimation.onboard.Onboard`, or `estimation.tag_localiser.TagLocaliser`): `pose()` ->
     (position (3,) [m], rotation (3, 3) world from base) in the map frame. A source that
     looks at the camera (`TagLocaliser`) also has `wants_frame(t) -> bool`,
-    `observe_frame(frame)` and `fix_walk_m() -> float | None` (`Proprio.fix_walk_m`)."""
+    `observe_frame(frame)`, `fix_walk_m() -> float | None` (`Proprio.fix_walk_m`) and
+    `take_shift() -> (3, 3) | None`: the move of the map frame since the last tick, handed to
+    the mission's and perception's `shift_map(D)` (their tracks stay put in odometry)."""
 
     def step(self, data: mujoco.MjData) -> object: ...
 
@@ -273,6 +275,13 @@ class RuntimeLoop:
         self._step += self.control_decimation
         self.stats.physics_steps += self.control_decimation
         self.stats.control_ticks += 1
+        take_shift = getattr(self.state, "take_shift", None)
+        shift = None if take_shift is None else take_shift()
+        if shift is not None:  # a tag fix moved the map: what is held in odometry moves with it
+            for part in (self.brain, self.perceiver):
+                move = getattr(part, "shift_map", None)
+                if move is not None:
+                    move(shift)
         t0 = self._clock("physics", t0)
         for ob in self.observers:
             if self.t + 1e-9 >= ob.next_t:

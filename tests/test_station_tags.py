@@ -146,7 +146,7 @@ def test_a_blocked_view_moves_closer_or_aside_still_facing_the_tag() -> None:
 def test_a_fix_moves_what_the_robot_holds_with_the_map_so_it_stays_put_in_odometry(picnic):
     from binwalker.estimation.localisation import apply, shift_axis, shift_point
 
-    scene, data, camera, loc = _localiser_in_front_of_tag(picnic, 1.0, drift=(0.1, 0.05))
+    _, data, camera, loc = _localiser_in_front_of_tag(picnic, 1.0, drift=(0.1, 0.05))
     assert loc.take_shift() is None  # nothing moved yet
     p_odom, a_odom = np.array([7.0, -1.0, 0.03]), np.array([1.0, 0.0, 0.0])
     held, _ = apply(loc.localiser.applied, p_odom, np.eye(3))  # a track, as believed in the map

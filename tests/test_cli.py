@@ -287,6 +287,10 @@ def test_benchmark_totals_the_estimators_errors_over_its_runs() -> None:
     rows = [bm.benchmark_row(r) for r in reps]
     totals = bm.suite_totals(reps, rows, reps)  # type: ignore[arg-type]
     assert totals["state"] == "estimator" and rows[1]["estimation"]["tag_fixes"] == 11
+    reps[0]["cycle_phases_s"] = {"approach": 4.0, "grasp": 2.0}  # 1 item collected each
+    reps[1]["cycle_phases_s"] = {"approach": 6.0, "grasp": 1.0}
+    reps[1]["collected"] = 3
+    assert bm.phases_totals(reps) == {"approach": 5.5, "grasp": 1.25}
     assert totals["estimation"] == {
         "position_error_m_final_max": 0.02,
         "position_error_m_max": 0.1,

@@ -396,3 +396,26 @@ def _run_carrying_the_bottle(scene, d, legs, mission, t_end: float) -> Scorer:
     )
     loop.run(t_end)
     return scorer
+
+
+def test_cycle_phases_are_the_picking_states_time_per_item_collected() -> None:
+    from binwalker.mission.scoring import cycle_phases
+
+    tr = [
+        {"t": 0.0, "to": "search"},
+        {"t": 2.0, "to": "approach"},
+        {"t": 6.0, "to": "ik"},
+        {"t": 6.0, "to": "pre-grasp"},
+        {"t": 8.0, "to": "grasp"},
+        {"t": 9.0, "to": "verify"},
+        {"t": 10.0, "to": "retreat"},  # a miss: retried
+        {"t": 11.0, "to": "approach"},
+        {"t": 13.0, "to": "litter-loading"},
+        {"t": 17.0, "to": "open-gripper"},
+        {"t": 18.0, "to": "rest-pose"},
+    ]
+    ph = cycle_phases(tr, 20.0, collected=2)
+    assert ph["approach"] == 3.0 and ph["pre-grasp"] == 1.0 and ph["retreat"] == 0.5
+    assert ph["litter-loading"] == 2.0 and ph["open-gripper"] == 0.5 and ph["ik"] == 0.0
+    assert "search" not in ph and "rest-pose" not in ph
+    assert cycle_phases(tr, 20.0, collected=0) is None

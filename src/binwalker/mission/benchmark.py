@@ -68,7 +68,18 @@ def benchmark_row(rep: dict[str, Any]) -> dict[str, Any]:
     row["t_walk_to_station_s"] = starts[0] if starts else None
     row["state"] = rep.get("state")
     row["estimation"] = rep.get("estimation")
+    row["cycle_phases_s"] = rep.get("cycle_phases_s")
     return row
+
+
+def phases_totals(reps: list[dict[str, Any]]) -> dict[str, float] | None:
+    """A suite's picking time per item collected in each phase [s]: the runs' `cycle_phases_s`
+    weighted by their items collected (None: nothing collected)."""
+    runs = [(rep["cycle_phases_s"], rep["collected"]) for rep in reps if rep.get("cycle_phases_s")]
+    n = sum(c for _, c in runs)
+    if not n:
+        return None
+    return {k: round(sum(p[k] * c for p, c in runs) / n, 2) for k in runs[0][0]}
 
 
 def estimation_totals(reps: list[dict[str, Any]]) -> dict[str, Any] | None:
@@ -113,6 +124,7 @@ def suite_totals(
         "items_collected_rate": collected / total if total else None,
         "coverage_mean": round(sum(covered) / len(covered), 4) if covered else None,
         "cycle_time_s_mean": sum(cycles) / len(cycles) if cycles else None,
+        "cycle_phases_s": phases_totals(reps),
         "falls": sum(rep["falls"] for rep in reps),
         "stand_ups": sum(rep["stand_ups"] for rep in reps),
         "sim_time_s": round(sim, 1),

@@ -22,7 +22,7 @@ from binwalker.mission.adapters import Subsystems, make_all
 from binwalker.mission.controller import MissionConfig, MissionController, map_from_scene
 from binwalker.mission.onboard_state import EstimationWatch, make_state
 from binwalker.mission.scenario import Scenario
-from binwalker.mission.scoring import Scorer, as_dicts, item_reports
+from binwalker.mission.scoring import Scorer, as_dicts, cycle_phases, item_reports
 from binwalker.mission.teleop import Operator
 from binwalker.runtime.loop import Observer, RuntimeLoop
 from binwalker.world.scene import Scene, build_scene
@@ -296,6 +296,10 @@ def build_report(
     cycles = [i.cycle_time_s for i in items if i.cycle_time_s is not None]
     stats = loop.stats
     sim_t = loop.t
+    transitions = [
+        {"t": round(r.t, 2), "from": r.source, "to": r.target, "why": r.note}
+        for r in mission.history
+    ]
     return {
         "scenario": scenario.name,
         "items": as_dicts(items),
@@ -308,16 +312,14 @@ def build_report(
         "area_m2": round(coverage.area.m2, 2),
         "coverage": _rounded(coverage.coverage(), 4),
         "cycle_time_s_mean": float(np.mean(cycles)) if cycles else None,
+        "cycle_phases_s": cycle_phases(transitions, sim_t, collected),
         "sim_time_s": round(sim_t, 3),
         "wall_time_s": round(wall_s, 2),
         "falls": scorer.falls,
         "final_state": mission.state.value,
         "abort_reason": mission.abort_reason,
         "notes": mission.notes,
-        "transitions": [
-            {"t": round(r.t, 2), "from": r.source, "to": r.target, "why": r.note}
-            for r in mission.history
-        ],
+        "transitions": transitions,
         "rates_hz": {
             "physics": round(1.0 / loop.physics_dt, 1),
             "control": round(loop.control_hz, 1),

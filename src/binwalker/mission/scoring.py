@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, field
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -177,3 +178,32 @@ def _lost(it: ItemTruth) -> str:
 
 def as_dicts(items: list[ItemReport]) -> list[dict]:
     return [asdict(i) for i in items]
+
+
+# the states of picking an item, from choosing it as the target to releasing it in the cabinet
+CYCLE_PHASES = (
+    "approach",
+    "reposition",
+    "ik",
+    "pre-grasp",
+    "grasp",
+    "verify",
+    "retreat",
+    "litter-loading",
+    "open-gripper",
+)
+
+
+def cycle_phases(
+    transitions: list[dict[str, Any]], t_end: float, collected: int
+) -> dict[str, float] | None:
+    """Where the picking time goes: the time [s] the run spent in each of `CYCLE_PHASES`
+    (attempts on items it never collected included) per item collected, from the report's
+    `transitions` (each `t`, `to`) and the run's end `t_end` [s]; None when none was."""
+    if collected <= 0:
+        return None
+    spent = dict.fromkeys(CYCLE_PHASES, 0.0)
+    for cur, nxt in zip(transitions, [*transitions[1:], None], strict=True):
+        if cur["to"] in spent:
+            spent[cur["to"]] += (t_end if nxt is None else nxt["t"]) - cur["t"]
+    return {k: round(v / collected, 2) for k, v in spent.items()}

@@ -99,6 +99,7 @@ def test_policy_walking_on_the_estimate_tracks_and_the_odometry_follows(scene) -
     walked = np.linalg.norm((p - p0)[:2])
     assert walked > 1.0
     assert np.linalg.norm((p_est - p)[:2]) < 0.05 * walked
+    assert abs(p_est[2] - p[2]) < 0.015  # the height from the stance feet, not integrated
 
 
 @needs_policy

@@ -14,6 +14,7 @@ not built at all (the policy and the mission read `data` as before).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import mujoco
 import numpy as np
@@ -24,6 +25,7 @@ from binwalker.estimation.estimator import BaseEstimate, StateEstimator
 from binwalker.estimation.sensors import ProprioceptiveSensors, SensorConfig, SensorFrame
 from binwalker.robot import constants as C
 
+HEIGHT_TAU_S = 0.05  # low-pass of the kinematic base height [s]
 # where the policy and the mission take the robot's state from
 STATE_SOURCES = ("estimator", "truth")
 
@@ -48,14 +50,17 @@ class Onboard:
         sensor_cfg: SensorConfig | None = None,
         estimator_cfg: EstimatorConfig | None = None,
         seed: int | list[int] | None = 0,
+        ground_z: Callable[[float, float], float] | None = None,
     ) -> None:
         self.model = model
+        self.ground_z = ground_z  # the prior map's ground height [m] at (x, y); None: 0
         self.dt = float(model.opt.timestep)
         self.sensors = ProprioceptiveSensors(model, sensor_cfg, seed=None)
         self.estimator = StateEstimator(model, estimator_cfg)
         self.seed = seed
         self.frame: SensorFrame | None = None
         self.estimate: BaseEstimate | None = None
+        self.height: float | None = None  # the base above its stance feet [m]
         self.updates = 0
 
     def start(self, data: mujoco.MjData, seed: int | list[int] | None = None) -> None:
@@ -70,6 +75,7 @@ class Onboard:
         self.estimator.reset(yaw, truth["p"], t=float(data.time))
         self.frame = self.sensors.read(data, advance=False)  # the readings of the start state
         self.estimate = None
+        self.height = None
         self.updates = 0
 
     def step(self, data: mujoco.MjData) -> BaseEstimate:
@@ -77,7 +83,22 @@ class Onboard:
         self.frame = self.sensors.read(data)
         self.estimate = self.estimator.update(self.frame, self.dt)
         self.updates += 1
+        self._update_height(self.estimate)
         return self.estimate
+
+    def _update_height(self, est: BaseEstimate) -> None:
+        """The base's height above the ground under its stance feet: minus the mean height of
+        the fused feet's contact points along the world's up (the leg kinematics at the
+        encoder angles), low-passed over `HEIGHT_TAU_S`; held through flight phases."""
+        used = [k for k, u in enumerate(est.feet_used) if u]
+        if not used:
+            return
+        up = est.R_world_base[2, :]  # world z in the base frame
+        pts = self.estimator.kin.points
+        h = -sum(up[0] * pts[k][0] + up[1] * pts[k][1] + up[2] * pts[k][2] for k in used)
+        h /= len(used)
+        a = min(1.0, self.dt / HEIGHT_TAU_S)
+        self.height = h if self.height is None else self.height + a * (h - self.height)
 
     def policy_inputs(self) -> tuple[np.ndarray, ...]:
         """The policy's proprioceptive inputs, each (1, n): base linear velocity [m/s] and
@@ -98,8 +119,14 @@ class Onboard:
 
     def pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The estimated base position (3,) [m] and rotation (3, 3), world from base, in the
-        odometry frame (the map frame at `start`)."""
-        return np.array(self.estimator.p, float), self.estimator_rotation()
+        odometry frame (the map frame at `start`). Its height is the map's ground under the
+        base plus the base's height above its stance feet (leg kinematics): integrating the
+        vertical velocity drifts by centimetres a minute, the feet do not."""
+        p = np.array(self.estimator.p, float)
+        if self.height is not None:
+            gz = 0.0 if self.ground_z is None else float(self.ground_z(float(p[0]), float(p[1])))
+            p[2] = gz + self.height
+        return p, self.estimator_rotation()
 
     def estimator_rotation(self) -> np.ndarray:
         """The estimator's current rotation matrix, world from base (3, 3)."""

@@ -45,7 +45,7 @@ def make_state(
     check_state_source(state)
     if state == "truth":
         return None
-    onboard = Onboard(scene.model, seed=[seed, 34])
+    onboard = Onboard(scene.model, seed=[seed, 34], ground_z=scene.ground_height)
     onboard.start(data)
     policy = getattr(legs, "inner", legs)  # RecoveringLegs wraps the policy
     if hasattr(policy, "state"):

@@ -236,7 +236,7 @@ def test_a_miss_with_the_item_out_of_sight_waits_and_does_not_grasp() -> None:
 
 
 def test_an_item_given_up_is_revisited_once_before_unloading() -> None:
-    manip = FakeManipulator(misses=9)  # every attempt misses
+    manip = FakeManipulator(misses=99)  # every attempt misses
     mission = _mission(manip)
     world = KinematicWorld([(1.5, 0.1), (3.4, -0.4)], Pose2D())
     _run(mission, world, manip, 600.0)

@@ -211,7 +211,7 @@ def test_benchmark_writes_its_report_and_plot_into_the_run_folder(
     from binwalker.mission import benchmark as bm
 
     def reports(jobs, *args, **kwargs):
-        for k, (sc, _, _) in enumerate(jobs):
+        for k, (sc, *_) in enumerate(jobs):
             items = [{"type": "can_330ml", "cycle_time_s": 10.0 + k, "failure": None}]
             yield {
                 "scenario": sc.name,

@@ -10,12 +10,21 @@ from binwalker.locomotion.bench import SECTIONS, SectionTimer, bench_train, time
 
 
 class _Work:
+    """Sleeps, recording how long each body really took (the machine may be loaded)."""
+
+    def __init__(self) -> None:
+        self.spent: dict[str, float] = {}
+
     def outer(self) -> None:
+        t0 = time.perf_counter()
         time.sleep(0.02)
+        self.spent["outer_own"] = time.perf_counter() - t0
         self.inner()
 
     def inner(self) -> None:
-        time.sleep(0.03)
+        t0 = time.perf_counter()
+        time.sleep(0.06)
+        self.spent["inner"] = time.perf_counter() - t0
 
 
 def test_section_timer_counts_each_call_without_its_timed_children() -> None:
@@ -24,8 +33,11 @@ def test_section_timer_counts_each_call_without_its_timed_children() -> None:
     w.inner = timer.wrap("inner", w.inner)  # type: ignore[method-assign]
     w.outer = timer.wrap("outer", w.outer)  # type: ignore[method-assign]
     w.outer()
-    assert timer.totals["inner"] == pytest.approx(0.03, abs=0.015)
-    assert timer.totals["outer"] == pytest.approx(0.02, abs=0.015)
+    own, inner = w.spent["outer_own"], w.spent["inner"]
+    # each section holds its own body's time (and the wrapper's), the outer one without the
+    # inner one's: were the child counted in it, outer would exceed own + inner
+    assert inner <= timer.totals["inner"] < inner + 0.5 * own
+    assert own <= timer.totals["outer"] < own + 0.5 * inner
 
 
 def test_timed_sections_restore_class_and_instance_methods() -> None:

@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 
 from binwalker.mission.area import Area
+from binwalker.mission.state_machine import State
 from binwalker.robot import constants as C
 from binwalker.world.litter import litter_ground_truth
 from binwalker.world.scene import STATION_INSIDE_SITE, Scene
@@ -181,16 +182,19 @@ def as_dicts(items: list[ItemReport]) -> list[dict]:
 
 
 # the states of picking an item, from choosing it as the target to releasing it in the cabinet
-CYCLE_PHASES = (
-    "approach",
-    "reposition",
-    "ik",
-    "pre-grasp",
-    "grasp",
-    "verify",
-    "retreat",
-    "litter-loading",
-    "open-gripper",
+CYCLE_PHASES = tuple(
+    s.value
+    for s in (
+        State.APPROACH,
+        State.REPOSITION,
+        State.IK,
+        State.PRE_GRASP,
+        State.GRASP,
+        State.VERIFY,
+        State.RETREAT,
+        State.LITTER_LOADING,
+        State.OPEN_GRIPPER,
+    )
 )
 
 

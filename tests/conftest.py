@@ -15,6 +15,14 @@ os.environ["BINWALKER_TRUST_FILE"] = str(
 import mujoco
 import pytest
 
+# Importing tensordict (rsl-rl's, through torch.compile's triton probe) in a process that has
+# already rendered with MuJoCo (EGL or OSMesa) crashes it with a segmentation fault on these
+# machines; import it before any test renders, so that the tests may run in any order.
+try:
+    import tensordict  # noqa: F401
+except ImportError:  # the training extra is not installed: nothing imports it later
+    pass
+
 from binwalker.robot.assembly import RobotConfig, build_robot_spec
 
 

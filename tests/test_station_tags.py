@@ -117,7 +117,7 @@ def test_a_station_tag_in_view_fixes_a_drifted_odometry(picnic) -> None:
     p_true = data.qpos[scene.index.base_qpos[:3]]
     # 0.14 m of drift corrected to the tag's accuracy
     assert np.linalg.norm((p - p_true)[:2]) < 0.03
-    assert loc.fix_walk_m() == pytest.approx(0.0, abs=1e-6) and loc.localised(0.1)
+    assert loc.fix_walk_m() == pytest.approx(0.0, abs=1e-6) and loc.caught_up()
 
 
 def test_a_hidden_tag_gives_no_fix(picnic) -> None:

@@ -25,6 +25,7 @@ from binwalker.cli.common import (
     print_json,
     print_result,
 )
+from binwalker.estimation.onboard import STATE_SOURCES
 
 # keyword arguments of `locomotion.train.train` that only `binwalker lab train-locomotion` sets
 LAB_TRAIN_OPTIONS = (
@@ -261,7 +262,7 @@ def add_eval(commands: Commands, name: str, help_text: str) -> argparse.Argument
     p.add_argument("--policy", default=None, help="policy folder (default: shipped)")
     p.add_argument(
         "--state",
-        choices=("estimator", "truth"),
+        choices=STATE_SOURCES,
         default="truth",
         help="what the policy observes: the robot's sensors and state estimator, or the "
         "simulator's truth (default; falls and tracking are measured on the truth either way)",

@@ -20,6 +20,7 @@ import mujoco
 import numpy as np
 
 from binwalker.errors import UserError
+from binwalker.estimation import attitude as att
 from binwalker.estimation.config import EstimatorConfig
 from binwalker.estimation.estimator import BaseEstimate, StateEstimator
 from binwalker.estimation.sensors import ProprioceptiveSensors, SensorConfig, SensorFrame
@@ -130,6 +131,4 @@ class Onboard:
 
     def estimator_rotation(self) -> np.ndarray:
         """The estimator's current rotation matrix, world from base (3, 3)."""
-        from binwalker.estimation import attitude as att
-
         return np.array(att.quat_to_matrix(self.estimator.q))

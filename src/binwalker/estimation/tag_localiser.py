@@ -63,9 +63,6 @@ class TagLocaliser:
         self.K = np.asarray(K, float)
         self.image_size = image_size
         self._shift_from = self.localiser.applied.copy()  # the correction `take_shift` last saw
-        self.frames_looked = 0
-        self.detections = 0
-        self.fix_times: list[float] = []  # times of the accepted fixes [s]
 
     # --- state source ---------------------------------------------------------------------
     def step(self, data: mujoco.MjData) -> Any:
@@ -126,37 +123,26 @@ class TagLocaliser:
     def observe_frame(self, frame: Any) -> int:
         """Detect tags in an RGB-D frame (`perception.RgbdFrame`: rgb, depth, K, t) and fix
         the pose with each usable one on the map; returns the fixes accepted."""
-        self.frames_looked += 1
         accepted = 0
         for size in sorted(set(self.sizes.values())):
             for det in detect_tags(frame.rgb, frame.depth, frame.K, size):
                 if self.sizes.get(det.tag_id) != size:
                     continue
-                self.detections += 1
                 if self.localiser.fix(det, det.tag_id, self.T_base_cam, float(frame.t)):
                     accepted += 1
-                    self.fix_times.append(float(frame.t))
         return accepted
 
     # --- what the mission may rely on -----------------------------------------------------
-    def walked_since_fix(self) -> float | None:
-        """Odometry distance since the last accepted fix [m] (straight line; None: none)."""
+    def fix_walk_m(self) -> float | None:
+        """Odometry distance since the last accepted fix [m] (straight line; None: none):
+        `Proprio.fix_walk_m`. The applied correction follows a fix within a fraction of a
+        second (`LocaliserConfig.rate_m_s`), well before the walk on to the unloading pose
+        ends."""
         last = self.localiser.last_fix_odometry
         if last is None:
             return None
         p, _ = self.onboard.pose()
         return float(np.linalg.norm((p - last)[:2]))
-
-    def fix_walk_m(self) -> float | None:
-        """`walked_since_fix`: `Proprio.fix_walk_m`. The applied correction follows a fix
-        within a fraction of a second (`LocaliserConfig.rate_m_s`), well before the walk on
-        to the unloading pose ends."""
-        return self.walked_since_fix()
-
-    def localised(self, max_walk_m: float) -> bool:
-        """A fix within the last `max_walk_m` of odometry, the correction caught up."""
-        walked = self.fix_walk_m()
-        return walked is not None and walked <= max_walk_m and self.caught_up()
 
     def caught_up(self) -> bool:
         """The applied correction within `CAUGHT_UP_M` and 0.01 rad of the target's."""

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from binwalker.errors import UserError
+from binwalker.estimation.onboard import STATE_SOURCES
 
 if TYPE_CHECKING:
     from binwalker.locomotion.evaluate import EvalConfig
@@ -91,8 +92,8 @@ def eval_config(p: EvalProtocol) -> EvalConfig:
     )
     if cfg.fixed_vx is None:
         cfg.fixed_vx = FIXED_VX_BY_TERRAIN.get(cfg.terrain)
-    if p.state not in ("estimator", "truth"):
-        raise ProtocolError(f"--state {p.state!r}: expected estimator or truth")
+    if p.state not in STATE_SOURCES:
+        raise ProtocolError(f"--state {p.state!r}: expected {' or '.join(STATE_SOURCES)}")
     if not 0.0 <= cfg.step_height <= MAX_STEP_HEIGHT_M:
         raise ProtocolError(f"--step-height {cfg.step_height} m: expected 0 to 0.2 m")
     return cfg

@@ -23,6 +23,7 @@ import numpy as np
 from binwalker.estimation.onboard import Onboard, check_state_source
 from binwalker.estimation.tag_localiser import TagLocaliser
 from binwalker.runtime.loop import Observer, RuntimeLoop, StateSource
+from binwalker.world.fiducials import tag_size_m
 from binwalker.world.scene import Scene
 
 WATCH_PERIOD_S = 0.1
@@ -56,23 +57,13 @@ def make_state(
     localiser = TagLocaliser(
         onboard,
         tags,
-        tag_sizes(tags),
+        {i: tag_size_m(i) for i in tags},
         camera_mount(scene.model, data),
         camera.sensor.K,
         (cfg.width, cfg.height),
     )
     camera.pose_source = localiser.pose
     return localiser
-
-
-def tag_sizes(tags: Mapping[int, np.ndarray]) -> dict[int, float]:
-    """The black-square edge [m] of each tag id on the map (`world.fiducials`)."""
-    from binwalker.world import fiducials as fid
-
-    return {
-        i: fid.STATION_TAG_SIZE_M if i in fid.STATION_TAG_IDS else fid.LANDMARK_TAG_SIZE_M
-        for i in tags
-    }
 
 
 def camera_mount(model: mujoco.MjModel, data: mujoco.MjData) -> np.ndarray:

@@ -15,6 +15,7 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
+from binwalker.estimation.localisation import shift_axis, shift_point
 from binwalker.mission.interfaces import ItemEstimate
 from binwalker.mission.litter_kinds import CLASS_TO_KIND
 from binwalker.perception import (
@@ -73,8 +74,6 @@ class PerceptionPerceiver:
     def shift_map(self, D: np.ndarray) -> None:
         """Move the tracker's tracks (held in the believed map frame) by the planar transform
         D (3, 3) a tag fix applied to the map frame: they stay put in the odometry frame."""
-        from binwalker.estimation.localisation import shift_axis, shift_point
-
         for tr in self.perception.tracker.tracks:
             tr.p = shift_point(D, tr.p)
             tr.axis = shift_axis(D, tr.axis)

@@ -18,7 +18,7 @@ import mujoco
 import numpy as np
 
 from binwalker.mission.area import Area
-from binwalker.mission.state_machine import State
+from binwalker.mission.state_machine import PICKING_STATES
 from binwalker.robot import constants as C
 from binwalker.world.litter import litter_ground_truth
 from binwalker.world.scene import STATION_INSIDE_SITE, Scene
@@ -182,20 +182,7 @@ def as_dicts(items: list[ItemReport]) -> list[dict]:
 
 
 # the states of picking an item, from choosing it as the target to releasing it in the cabinet
-CYCLE_PHASES = tuple(
-    s.value
-    for s in (
-        State.APPROACH,
-        State.REPOSITION,
-        State.IK,
-        State.PRE_GRASP,
-        State.GRASP,
-        State.VERIFY,
-        State.RETREAT,
-        State.LITTER_LOADING,
-        State.OPEN_GRIPPER,
-    )
-)
+CYCLE_PHASES = tuple(s.value for s in PICKING_STATES)
 
 
 def cycle_phases(

@@ -58,6 +58,18 @@ WALK_STATES: frozenset[State] = frozenset(
         State.LOCATE_STATION,
     }
 )
+# picking one item, from choosing it as the target to releasing it in the cabinet, in order
+PICKING_STATES: tuple[State, ...] = (
+    State.APPROACH,
+    State.REPOSITION,
+    State.IK,
+    State.PRE_GRASP,
+    State.GRASP,
+    State.VERIFY,
+    State.RETREAT,
+    State.LITTER_LOADING,
+    State.OPEN_GRIPPER,
+)
 PERCEPTION_STATES: frozenset[State] = frozenset(
     {State.SEARCH, State.APPROACH, State.REPOSITION, State.IK, State.RETREAT}
 )

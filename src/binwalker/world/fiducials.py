@@ -37,6 +37,11 @@ LANDMARK_BOARD_THICKNESS = 0.01  # [m]
 TAG_STANDOFF = 0.001  # the tag plane this far in front of the face it is printed on [m]
 
 
+def tag_size_m(tag_id: int) -> float:
+    """The black square's edge [m] of tag `tag_id`: a station tag's or a landmark's."""
+    return STATION_TAG_SIZE_M if tag_id in STATION_TAG_IDS else LANDMARK_TAG_SIZE_M
+
+
 @dataclass(frozen=True)
 class Landmark:
     """A tag on a post at a known map pose: the tag centre at (x, y, z) [m] (z above the

@@ -47,6 +47,38 @@ class FakeCamera:
         return CameraFrame(t, np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), np.float32))
 
 
+class TwoStreamCamera(FakeCamera):
+    """A perception stream and a tag stream of another size, as `D435Camera` has."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.tag_calls = 0
+
+    def capture_tags(self, data: mujoco.MjData, t: float) -> CameraFrame:
+        self.tag_calls += 1
+        return CameraFrame(t, np.zeros((8, 8, 3), np.uint8), np.zeros((8, 8), np.float32))
+
+
+class LookingState:
+    """A state source that wants a tag frame during the second half of each second."""
+
+    def __init__(self) -> None:
+        self.seen: list[tuple[float, tuple[int, ...]]] = []
+
+    def step(self, data: mujoco.MjData) -> None:
+        pass
+
+    def pose(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.array([0.0, 0.0, 0.4]), np.eye(3)
+
+    def wants_frame(self, t: float) -> bool:
+        return t % 1.0 >= 0.5
+
+    def observe_frame(self, frame: CameraFrame) -> int:
+        self.seen.append((frame.t, frame.rgb.shape))
+        return 0
+
+
 class NoPerception:
     def reset(self) -> None:
         pass
@@ -87,6 +119,22 @@ def test_rates_and_one_way_flow_on_sim_time(scene) -> None:
     pr = proprio_from_data(data, scene.index)
     assert pr.tilt < 0.05
     assert pr.p_world[2] == pytest.approx(C.NOMINAL_BASE_HEIGHT - 0.0125 - 0.03, abs=0.01)
+
+
+def test_tag_frames_come_from_the_tag_stream_when_the_state_source_looks(scene) -> None:
+    data = mujoco.MjData(scene.model)
+    scene.reset(data)
+    legs = StandingLegs(scene.model, scene.index)
+    brain, cam, state = CountingBrain(C.ARM_REST_Q.copy()), TwoStreamCamera(), LookingState()
+    loop = RuntimeLoop(
+        scene.model, data, scene.index, legs, brain, cam, NoPerception(), 0.08, state=state
+    )
+    loop.run(2.0)
+    # perception frames (first second) and tag frames (t mod 1 >= 0.5) each from their stream
+    assert cam.calls == len(brain.frames) == 13
+    assert cam.tag_calls == len(state.seen) == 12
+    assert all(shape == (8, 8, 3) and t % 1.0 >= 0.5 for t, shape in state.seen)
+    assert loop.stats.camera_frames == 25
 
 
 def test_proprio_frames_round_trip(scene) -> None:

@@ -14,6 +14,7 @@ from binwalker.mission import scenario as scn
 from binwalker.mission.controller import map_from_scene
 from binwalker.mission.state_machine import Facts, State, next_state
 from binwalker.mission.station_tags import StationLocator, tag_views
+from binwalker.perception.tags import TAG_FRAME_SIZE
 from binwalker.world.fiducials import STATION_TAG_IDS
 from binwalker.world.scene import Pose2D, build_scene
 
@@ -104,7 +105,9 @@ def _look(data, camera, loc, frames: int) -> int:
     for k in range(frames):
         data.time = 0.08 * (k + 1)
         loc.localiser.advance(data.time)
-        fixes += loc.observe_frame(camera.capture(data, data.time))
+        frame = camera.capture_tags(data, data.time)  # the mission's tag frames
+        assert frame.rgb.shape[:2] == TAG_FRAME_SIZE[::-1]
+        fixes += loc.observe_frame(frame)
     loc.localiser.advance(data.time + 2.0)
     return fixes
 

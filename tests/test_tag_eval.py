@@ -11,7 +11,7 @@ from binwalker.cli import main
 from binwalker.estimation.localisation import Localiser
 from binwalker.perception.d435 import D435Config, SimulatedD435
 from binwalker.perception.tag_eval import TagEvalConfig, _set_camera, _tag_scene, look_at
-from binwalker.perception.tags import detect_tags
+from binwalker.perception.tags import TAG_FRAME_SIZE, detect_tags
 from binwalker.world.fiducials import STATION_TAG_ID, STATION_TAG_SIZE_M
 
 
@@ -22,7 +22,7 @@ def _eval(capsys, *flags: str) -> dict:
 
 def test_eval_tag_figures_come_from_the_detections(capsys) -> None:
     seen = _eval(capsys)
-    assert seen["frames"] == 28 and seen["resolution"] == [320, 240]
+    assert seen["frames"] == 28 and seen["resolution"] == list(TAG_FRAME_SIZE)
     near = [seen["detection_rate_by_range"][k] for k in ("0.5-1 m", "1-1.5 m", "1.5-2 m")]
     assert near == [1.0, 1.0, 1.0] and seen["max_detection_range_m"] >= 2.0
     assert 0 < seen["position_error_mm_median_within_2m"] < 20

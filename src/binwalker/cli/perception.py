@@ -184,10 +184,16 @@ def add_eval_tag(commands: Commands, name: str, help_text: str) -> argparse.Argu
     p.add_argument("--per-cell", type=count(1000), default=8, help="draws per range x angle cell")
     p.add_argument("--seed", type=SEED, default=0)
     p.add_argument(
-        "--width", type=number(64, 1920, integer=True), default=320, help="image width [px]"
+        "--width",
+        type=number(64, 1920, integer=True),
+        default=None,
+        help="image width [px] (default 640: the mission's tag frames)",
     )
     p.add_argument(
-        "--height", type=number(48, 1080, integer=True), default=240, help="image height [px]"
+        "--height",
+        type=number(48, 1080, integer=True),
+        default=None,
+        help="image height [px] (default 480)",
     )
     p.add_argument("--hide-tag", action="store_true", help="a box in front of the tag")
     p.add_argument("--no-mounted", action="store_true", help="skip the robot-mounted sweep")
@@ -202,8 +208,8 @@ def cmd_eval_tag(args: argparse.Namespace) -> int:
     cfg = TagEvalConfig(
         per_cell=int(args.per_cell),
         seed=int(args.seed),
-        width=int(args.width),
-        height=int(args.height),
+        width=int(args.width or TagEvalConfig.width),
+        height=int(args.height or TagEvalConfig.height),
         occluder=bool(args.hide_tag),
     )
     print_result(evaluate_tags(cfg, mounted=not args.no_mounted), args.json)

@@ -26,29 +26,53 @@ from binwalker.perception import (
     SimulatedD435,
     YoloSegmenter,
 )
+from binwalker.perception.tags import TAG_FRAME_SIZE
 from binwalker.world.scene import Scene
 
 
 class D435Camera:
     """The simulated D435 at the mission's resolution; keeps the last MjData for the ground-truth
-    segmenter's segmentation render."""
+    segmenter's segmentation render. `capture_tags` renders the frames the fiducial tags are
+    read from at `tag_size` (width, height), from a sensor of their own made on first use."""
 
-    def __init__(self, scene: Scene, width: int, height: int, seed: int, shadows: bool) -> None:
-        self.sensor = SimulatedD435(scene.model, D435Config(width=width, height=height), seed=seed)
-        if not shadows:  # shadows cost ~5x on software GL and do not help the depth pipeline
-            renderer = getattr(self.sensor.views, "_rgb", None)
-            if renderer is not None:
-                renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+    def __init__(
+        self,
+        scene: Scene,
+        width: int,
+        height: int,
+        seed: int,
+        shadows: bool,
+        tag_size: tuple[int, int] = TAG_FRAME_SIZE,
+    ) -> None:
+        self.scene, self.seed, self.shadows, self.tag_size = scene, seed, shadows, tag_size
+        self.sensor = self._sensor(width, height, seed)
+        self._tag_sensor: SimulatedD435 | None = None
         self.data: mujoco.MjData | None = None
         # the robot's belief of its base pose (position (3,), rotation (3, 3)) for the frames'
         # poses; None: the simulator's (`run` sets it on the estimator)
         self.pose_source: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
 
+    def _sensor(self, width: int, height: int, seed: int) -> SimulatedD435:
+        sensor = SimulatedD435(self.scene.model, D435Config(width=width, height=height), seed=seed)
+        if not self.shadows:  # shadows cost ~5x on software GL and do not help the depth pipeline
+            renderer = getattr(sensor.views, "_rgb", None)
+            if renderer is not None:
+                renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+        return sensor
+
     def capture(self, data: mujoco.MjData, t: float) -> RgbdFrame:
         """A frame whose base pose is the robot's belief when `pose_source` is set (the
         camera's mount, `T_base_cam`, is the calibrated one either way)."""
         self.data = data
-        frame = self.sensor.capture(data, t)
+        return self._believed(self.sensor.capture(data, t))
+
+    def capture_tags(self, data: mujoco.MjData, t: float) -> RgbdFrame:
+        """A frame at `tag_size` for the tag detector, posed like `capture`'s."""
+        if self._tag_sensor is None:
+            self._tag_sensor = self._sensor(*self.tag_size, self.seed + 1)
+        return self._believed(self._tag_sensor.capture(data, t))
+
+    def _believed(self, frame: RgbdFrame) -> RgbdFrame:
         if self.pose_source is None:
             return frame
         p, R = self.pose_source()

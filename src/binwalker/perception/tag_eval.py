@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 
 from binwalker.perception.d435 import D435Config, SimulatedD435, invert_transform
-from binwalker.perception.tags import detect_tags
+from binwalker.perception.tags import TAG_FRAME_SIZE, detect_tags
 from binwalker.robot import constants as C
 from binwalker.robot.camera import R_MJCAM_TO_OPTICAL, CameraIntrinsics
 from binwalker.world.fiducials import (
@@ -45,13 +45,13 @@ RATE_BAR = 0.9  # detection rate that counts for max_detection_range_m
 @dataclass(frozen=True)
 class TagEvalConfig:
     """What `eval tag` renders: `per_cell` draws per range x angle cell at width x height
-    (the mission's perception frames are 320 x 240). occluder: a box hiding the tag from
-    the camera (a check that the figures come from the images)."""
+    (by default the mission's tag frames, `perception.tags.TAG_FRAME_SIZE`). occluder: a box
+    hiding the tag from the camera (a check that the figures come from the images)."""
 
     per_cell: int = 8
     seed: int = 0
-    width: int = 320
-    height: int = 240
+    width: int = TAG_FRAME_SIZE[0]
+    height: int = TAG_FRAME_SIZE[1]
     rgb_effects: float = 1.0
     occluder: bool = False
     mounted_step_m: float = 0.1

@@ -28,6 +28,10 @@ import numpy as np
 
 TAG_FAMILY = "tag36h11"
 TAG_CELLS = 8  # cells across the black square: 6 data + 2 border
+# The colour stream tags are read from: the D435's 640 x 480 mode, twice the mission's
+# perception frames. A 0.16 m tag 3 m away and 60 deg off axis spans 0.8 px per cell at
+# 320 x 240 (undecodable) and 1.6 px at 640 x 480 (`binwalker eval tag`).
+TAG_FRAME_SIZE = (640, 480)
 _DICT = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
 N_TAG_IDS = int(_DICT.bytesList.shape[0])  # 587 ids in the family
 

@@ -235,20 +235,22 @@ class RuntimeLoop:
         perceive = due and self.perceiver is not None and self.brain.wants_perception
         wants_frame = getattr(self.state, "wants_frame", None)
         look = due and wants_frame is not None and wants_frame(self.t)
-        if perceive or look:
+        if look:  # fiducial tags in view: fix the pose before perception uses it
+            capture_tags = getattr(self.camera, "capture_tags", self.camera.capture)
+            tag_frame = capture_tags(data, self.t)
+            t0 = self._clock("camera", t0)
+            self.stats.camera_frames += 1
+            self.state.observe_frame(tag_frame)  # type: ignore[union-attr]
+            t0 = self._clock("tags", t0)
+        if perceive:
             proprio = self.proprio()
             frame = self.camera.capture(data, self.t)
             t0 = self._clock("camera", t0)
             self.stats.camera_frames += 1
-            if look:  # fiducial tags in view: fix the pose before perception uses it
-                self.state.observe_frame(frame)  # type: ignore[union-attr]
-                t0 = self._clock("tags", t0)
-                proprio = self.proprio()
-            if perceive:
-                detections = self.perceiver.process(frame)
-                t0 = self._clock("perception", t0)
-                self.brain.on_detections(proprio, frame, detections)
-                self.last_frame, self.last_detections = frame, detections
+            detections = self.perceiver.process(frame)
+            t0 = self._clock("perception", t0)
+            self.brain.on_detections(proprio, frame, detections)
+            self.last_frame, self.last_detections = frame, detections
         act = self.brain.tick(self.proprio())
         self.last_actuation = act
         t0 = self._clock("mission", t0)

@@ -26,7 +26,7 @@ $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install -q --upgrade pip
 	$(BIN)/pip install -q -c requirements.lock $(TORCH)
-	$(BIN)/pip install -q -c requirements.lock -e '.[train,dev,ray]'
+	$(BIN)/pip install -q -c requirements.lock -e '.[train,dev,ray,warp]'
 	@touch $(STAMP)
 
 demo: setup

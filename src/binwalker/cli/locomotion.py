@@ -88,6 +88,7 @@ def add_train(commands: Commands, name: str, help_text: str) -> argparse.Argumen
         "deployment.walking_hip_rise=0.04 (repeatable)",
     )
     p.add_argument("--stop-after", default=None, metavar="STAGE", help="stop after this stage")
+    add_backend(p)
     p.add_argument(
         "--device",
         default="cpu",
@@ -115,6 +116,8 @@ def cmd_train(args: argparse.Namespace) -> int:
     overrides = {f"env.{k}": v for k, v in parse_settings(args.env).items()}
     overrides.update({f"env.rewards.{k}": v for k, v in parse_weights(args.reward).items()})
     overrides.update(parse_settings(args.set, "--set", "env.commands.turn_fraction=0.25"))
+    if args.backend is not None:
+        overrides["env.backend"] = args.backend
     command = "binwalker " + shlex.join(getattr(args, "argv", []))
     start = staged.StartRequest(
         task=args.task,
@@ -307,17 +310,33 @@ def add_bench_train(commands: Commands) -> argparse.ArgumentParser:
     p = commands.add_parser("train", help="training env steps/s vs the physics bound")
     p.add_argument("--num-envs", type=count(65536), default=512)
     p.add_argument("--iterations", type=count(), default=5)
+    add_backend(p)
     add_update_threads(p)
     add_json(p)
     p.set_defaults(func=cmd_bench_train)
     return p
 
 
+def add_backend(p: argparse.ArgumentParser) -> None:
+    from binwalker.locomotion.warp_backend import BACKENDS
+
+    p.add_argument(
+        "--backend",
+        choices=BACKENDS,
+        default=None,
+        help="physics: rollout (mujoco.rollout on CPU threads, the default) or warp (MuJoCo"
+        " Warp: a GPU when there is one, else the CPU; --env warp_device=cpu|cuda:N)",
+    )
+
+
 def cmd_bench_train(args: argparse.Namespace) -> int:
     from binwalker.locomotion.bench import bench_train
 
     result = bench_train(
-        num_envs=args.num_envs, iterations=args.iterations, update_threads=args.update_threads
+        num_envs=args.num_envs,
+        iterations=args.iterations,
+        update_threads=args.update_threads,
+        backend=args.backend or "rollout",
     )
     if args.json:
         print_json(result)

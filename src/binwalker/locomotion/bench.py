@@ -1,8 +1,9 @@
 """`binwalker bench train`: training throughput against the physics-only bound, same run.
 
 env_steps_per_s: policy steps of all robots per second of whole PPO iterations (collection and
-update). raw_env_steps_per_s: the same model variants and number of robots stepped with
-`mujoco.rollout` alone (decimation physics steps per env step, no Python in the loop).
+update). raw_env_steps_per_s: the same model variants and number of robots stepped by the env's
+physics backend alone (`mujoco.rollout`, or MuJoCo Warp with `backend="warp"`; decimation
+physics steps per env step, controls fixed, no Python env code in the loop).
 breakdown_s: where the timed iterations' wall time went, seconds per iteration (each section's
 own time, nested sections subtracted; `other` is the rest: rsl-rl's storage and bookkeeping).
 """
@@ -87,7 +88,11 @@ class _TimedPool:
 
 
 def bench_train(
-    num_envs: int = 512, iterations: int = 5, seed: int = 0, update_threads: int = 2
+    num_envs: int = 512,
+    iterations: int = 5,
+    seed: int = 0,
+    update_threads: int = 2,
+    backend: str = "rollout",
 ) -> dict[str, Any]:
     from rsl_rl.runners import OnPolicyRunner
 
@@ -97,20 +102,21 @@ def bench_train(
 
     torch.set_num_threads(1)
     cfg = make_flat_cfg()
-    cfg.num_envs, cfg.seed = num_envs, seed
+    cfg.num_envs, cfg.seed, cfg.backend = num_envs, seed, backend
     env = LocomotionEnv(cfg)
     ppo = make_ppo_cfg()
     runner = OnPolicyRunner(env, json.loads(json.dumps(ppo)), log_dir=None, device="cpu")
     threads_for_update(runner, update_threads)
     runner.learn(1)  # warm-up iteration (allocations, normaliser)
-    pool = env.pool
-    env.pool = _TimedPool(pool)
+    where = "pool" if env.warp is None else "warp"  # the env's physics stepper
+    stepper = getattr(env, where)
+    setattr(env, where, _TimedPool(stepper))
     timer = SectionTimer()
-    with timed_sections(timer, {"env": env, "pool": env.pool, "alg": runner.alg}):
+    with timed_sections(timer, {"env": env, "pool": getattr(env, where), "alg": runner.alg}):
         t0 = time.perf_counter()
         runner.learn(iterations)
         train_s = time.perf_counter() - t0
-    env.pool = pool
+    setattr(env, where, stepper)
     steps = iterations * ppo["num_steps_per_env"] * num_envs
     raw = _raw_rate(env, iterations * ppo["num_steps_per_env"])
     rate = steps / train_s
@@ -122,6 +128,8 @@ def bench_train(
         "ratio": round(rate / raw, 3),
         "physics_steps_per_env_step": cfg.decimation,
         "raw_physics_steps_per_s": round(raw * cfg.decimation, 1),
+        "backend": backend,
+        "device": "cpu" if env.warp is None else str(env.warp.device),
         "num_envs": num_envs,
         "iterations": iterations,
         "nthread": cfg.nthread,
@@ -132,8 +140,8 @@ def bench_train(
 
 
 def _raw_rate(env: Any, n_calls: int) -> float:
-    """Env steps/s of `mujoco.rollout` alone: the env's models, states and robots, controls
-    fixed, `n_calls` policy steps."""
+    """Env steps/s of the env's physics backend alone (`mujoco.rollout` or MuJoCo Warp): the
+    env's models, states and robots, controls fixed, `n_calls` policy steps."""
     cfg = env.cfg
     models = [env.variants[v] for v in env.variant_of]
     control = np.repeat(env.ctrl[:, None, :], cfg.decimation, axis=1)
@@ -141,7 +149,9 @@ def _raw_rate(env: Any, n_calls: int) -> float:
     out_state = np.zeros((env.num_envs, cfg.decimation, env.nstate))
     out_sens = np.zeros((env.num_envs, cfg.decimation, env.model.nsensordata))
     t0 = time.perf_counter()
-    for _ in range(n_calls):
+    for _ in range(n_calls if env.warp is not None else 0):
+        state, _ = env.warp.rollout(env.variant_of, state, control, cfg.decimation)
+    for _ in range(n_calls if env.warp is None else 0):
         out, _ = env.pool.rollout(
             models,
             env.datas,

@@ -191,6 +191,13 @@ class LocomotionEnvConfig:
     impratio: float = 10.0
     solver_iterations: int = 20
     nthread: int = 2
+    # physics: "rollout" (mujoco.rollout on nthread CPU threads) or "warp" (MuJoCo Warp, one
+    # batch of worlds on warp_device: "auto" = a GPU when there is one, else the CPU);
+    # warp_nconmax / warp_njmax: contacts / constraint rows allocated per world
+    backend: str = "rollout"
+    warp_device: str = "auto"
+    warp_nconmax: int = 48
+    warp_njmax: int = 192
     seed: int = 0
 
 

@@ -37,6 +37,7 @@ from binwalker.locomotion.observation import (
 )
 from binwalker.locomotion.rewards import RewardState, compute_rewards
 from binwalker.locomotion.terrain_grid import TerrainGrid
+from binwalker.locomotion.warp_backend import warp_rollout_for
 from binwalker.robot import constants as C
 from binwalker.robot.arm_clearance import ArmClearance  # noqa: F401  (re-exported)
 from binwalker.robot.index import RobotIndex
@@ -112,6 +113,7 @@ class LocomotionEnv(VecEnv):
         )
         self.datas = [mujoco.MjData(self.model) for _ in range(cfg.nthread)]
         self.pool = mujoco.rollout.Rollout(nthread=cfg.nthread)
+        self.warp = warp_rollout_for(cfg, self.model, self.variants)  # None: mujoco.rollout
         self.dt = cfg.physics_dt * cfg.decimation
         self.max_episode_length = int(round(cfg.episode_s / self.dt))
         self.episode_length_buf = torch.zeros(self.num_envs, dtype=torch.long)
@@ -421,20 +423,26 @@ class LocomotionEnv(VecEnv):
 
     def _simulate(self) -> np.ndarray:
         """Advance every robot `decimation` physics steps on its model variant with the controls
-        held; advances the gait clock and episode lengths. Returns the sensor readings of each
-        physics step (N, decimation, nsensordata) (a view of a buffer reused every step)."""
+        held (on `cfg.backend`); advances the gait clock and episode lengths. Returns the
+        sensor readings of each physics step (N, decimation, nsensordata) (on the rollout
+        backend a view of a buffer reused every step)."""
         self._control[:] = self.ctrl[:, None, :]
-        state, sens = self.pool.rollout(
-            self._variant_models[self.variant_of].tolist(),
-            self.datas,
-            self.state,
-            self._control,
-            nstep=self.cfg.decimation,
-            skip_checks=True,
-            state=self._out_state,
-            sensordata=self._out_sens,
-        )
-        self.state = state[:, -1].copy()
+        if self.warp is not None:
+            self.state, sens = self.warp.rollout(
+                self.variant_of, self.state, self._control, self.cfg.decimation
+            )
+        else:
+            state, sens = self.pool.rollout(
+                self._variant_models[self.variant_of].tolist(),
+                self.datas,
+                self.state,
+                self._control,
+                nstep=self.cfg.decimation,
+                skip_checks=True,
+                state=self._out_state,
+                sensordata=self._out_sens,
+            )
+            self.state = state[:, -1].copy()
         self.t += self.dt
         self.episode_length_buf += 1
         return sens

@@ -16,6 +16,7 @@ It runs on an NVIDIA GPU, or on the CPU for development and tests (`device="cpu"
 
 from __future__ import annotations
 
+import os
 from collections.abc import Sequence
 from typing import Any
 
@@ -72,6 +73,16 @@ def warp_rollout_for(
     )
 
 
+def _device_name(wp: Any, device: str) -> str:
+    """`device`, or for "auto" this process's GPU (`cuda:LOCAL_RANK` under torchrun) when
+    there is one, else the CPU."""
+    if device != "auto":
+        return device
+    if wp.get_cuda_device_count() > 0:
+        return f"cuda:{int(os.environ.get('LOCAL_RANK', 0))}"
+    return "cpu"
+
+
 def _varied_fields(base: mujoco.MjModel, variants: Sequence[mujoco.MjModel]) -> list[str]:
     return [
         f
@@ -101,7 +112,7 @@ class WarpRollout:
     ) -> None:
         wp, mjw = import_warp()
         self.wp, self.mjw = wp, mjw
-        self.device = wp.get_device(None if device == "auto" else device)
+        self.device = wp.get_device(_device_name(wp, device))
         self.model, self.variants, self.nworld = model, list(variants), int(nworld)
         self.nconmax, self.njmax = int(nconmax), int(njmax)
         self.fields = _varied_fields(model, self.variants)

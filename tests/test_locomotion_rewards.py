@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -171,3 +173,34 @@ def test_gait_clock_is_a_trot_with_duty_factor() -> None:
     assert h.max() == pytest.approx(cfg.swing_height, rel=0.01)
     assert (h[c == 1] == 0).all()
     assert (gait.clock_features(ph, ~moving) == 0).all()
+
+
+def _random_state(n: int, rng: np.random.Generator) -> rewards.RewardState:
+    s = _state(n)
+    for f in dataclasses.fields(s):
+        v = getattr(s, f.name)
+        if isinstance(v, np.ndarray):
+            setattr(s, f.name, rng.normal(0.0, 0.5, v.shape))
+    s.contact = (rng.random((n, 4)) < 0.5).astype(float)
+    s.swing, s.terminated = 1.0 - s.contact, rng.random(n) < 0.2
+    s.undesired_contacts = rng.integers(0, 3, n).astype(float)
+    s.cmd[0, 0] = -0.5  # one robot walking backward
+    return s
+
+
+def test_every_term_is_one_code_for_numpy_and_torch() -> None:
+    torch = pytest.importorskip("torch")
+    s = _random_state(16, np.random.default_rng(4))
+    t = rewards.RewardState(
+        **{f.name: torch.from_numpy(np.asarray(getattr(s, f.name))) for f in dataclasses.fields(s)}
+    )
+    for name, term in rewards.REWARD_TERMS.items():
+        a, b = term(s), term(t)
+        assert isinstance(a, np.ndarray) and isinstance(b, torch.Tensor), name
+        assert np.allclose(b.numpy(), a, rtol=1e-12, atol=1e-12), name
+        assert np.ptp(a) > 0 or name in {"termination", "undesired_contact"}, name
+    weights = {name: 1.0 for name in rewards.REWARD_TERMS}
+    total_np, _ = rewards.compute_rewards(s, weights, 0.02)
+    total_t, parts_t = rewards.compute_rewards(t, weights, 0.02)
+    assert total_t.dtype == torch.float32 and set(parts_t) == set(weights)
+    assert np.allclose(total_t.numpy(), total_np, atol=1e-6)

@@ -4,12 +4,19 @@ One frame: base linear velocity (3, base frame), base angular velocity (3, base 
 projected gravity (3), velocity command vx, vy, wz (3), pose command height offset, pitch (2),
 leg joint positions minus default (12), leg joint velocities (12), previous action (12), gait
 clock sin/cos (8) = 58 values. The actor sees `history` stacked frames (oldest first) and the six
-arm joint positions once. The same functions serve the training env and the deployed policy.
+arm joint positions once. The same functions serve the training env and the deployed policy,
+and, written for the Python array API, NumPy arrays and torch tensors alike (the noise and the
+history ring are NumPy's).
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
+from array_api_compat import array_namespace
+
+Array = Any  # an array of the Python array API: numpy.ndarray, torch.Tensor, ...
 
 FRAME_DIM = 58
 ARM_DIM = 6
@@ -32,56 +39,57 @@ def actor_obs_dim(history: int) -> int:
     return history * FRAME_DIM + ARM_DIM
 
 
-def quat_to_mat(quat: np.ndarray) -> np.ndarray:
+def quat_to_mat(quat: Array) -> Array:
     """Rotation matrices (N, 3, 3) from unit quaternions (N, 4) in w, x, y, z order."""
+    xp = array_namespace(quat)
     w, x, y, z = (quat[:, i] for i in range(4))
-    return np.stack(
+    return xp.stack(
         [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+            xp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+            xp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+            xp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
         ],
         axis=1,
     )
 
 
-def roll_pitch_yaw(R: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def roll_pitch_yaw(R: Array) -> tuple[Array, Array, Array]:
     """ZYX Euler angles of (N, 3, 3) rotations [rad]; pitch positive nose down."""
-    pitch = -np.arcsin(np.clip(R[:, 2, 0], -1.0, 1.0))
-    roll = np.arctan2(R[:, 2, 1], R[:, 2, 2])
-    yaw = np.arctan2(R[:, 1, 0], R[:, 0, 0])
+    xp = array_namespace(R)
+    pitch = -xp.asin(xp.clip(R[:, 2, 0], -1.0, 1.0))
+    roll = xp.atan2(R[:, 2, 1], R[:, 2, 2])
+    yaw = xp.atan2(R[:, 1, 0], R[:, 0, 0])
     return roll, pitch, yaw
 
 
 def base_frame_quantities(
-    quat: np.ndarray, lin_vel_w: np.ndarray, ang_vel_b: np.ndarray, R: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    quat: Array, lin_vel_w: Array, ang_vel_b: Array, R: Array | None = None
+) -> tuple[Array, Array, Array]:
     """From the free joint: linear velocity in the base frame, angular velocity (already in the
     base frame in MuJoCo's free-joint qvel) and gravity direction in the base frame, (N, 3).
     `R`, when given, is `quat_to_mat(quat)` already computed."""
     if R is None:
         R = quat_to_mat(quat)
-    lin_vel_b = np.einsum("nji,nj->ni", R, lin_vel_w)
+    xp = array_namespace(R)
+    lin_vel_b = xp.sum(R * lin_vel_w[:, :, None], axis=1)  # R^T v
     gravity_b = -R[:, 2, :]  # R^T (0, 0, -1)
     return lin_vel_b, ang_vel_b, gravity_b
 
 
 def proprio_frame(
-    lin_vel_b: np.ndarray,
-    ang_vel_b: np.ndarray,
-    gravity_b: np.ndarray,
-    cmd: np.ndarray,
-    q_leg_rel: np.ndarray,
-    qd_leg: np.ndarray,
-    prev_action: np.ndarray,
-    clock: np.ndarray,
-) -> np.ndarray:
+    lin_vel_b: Array,
+    ang_vel_b: Array,
+    gravity_b: Array,
+    cmd: Array,
+    q_leg_rel: Array,
+    qd_leg: Array,
+    prev_action: Array,
+    clock: Array,
+) -> Array:
     """One observation frame (N, 58), float32."""
-    frame = np.concatenate(
-        [lin_vel_b, ang_vel_b, gravity_b, cmd, q_leg_rel, qd_leg, prev_action, clock],
-        axis=1,
-        dtype=np.float32,
-    )
+    parts = [lin_vel_b, ang_vel_b, gravity_b, cmd, q_leg_rel, qd_leg, prev_action, clock]
+    xp = array_namespace(*parts)
+    frame = xp.concat([xp.astype(a, xp.float32) for a in parts], axis=1)
     if frame.shape[1] != FRAME_DIM:
         raise ValueError(f"observation frame has {frame.shape[1]} values, expected {FRAME_DIM}")
     return frame

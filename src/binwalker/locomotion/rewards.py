@@ -4,14 +4,21 @@ Every term takes a `RewardState` (batched arrays, N environments) and returns an
 config lists the terms with their weights (see `config.default_reward_weights`). Sign
 convention: each function returns the expression of Table I as written (penalties negative);
 weights are positive scales. Frames: `_b` base frame, `_h` horizontal (yaw-only) frame.
+
+The terms are written once for any array library of the Python array API (NumPy, torch, ...
+through `array_api_compat`): a `RewardState` of torch tensors on a GPU gives the same terms
+as torch tensors there (`tests/test_locomotion_rewards.py` checks them against NumPy's).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
-import numpy as np
+from array_api_compat import array_namespace, device
+
+Array = Any  # an array of the Python array API: numpy.ndarray, torch.Tensor, ...
 
 
 @dataclass
@@ -30,157 +37,175 @@ class RewardState:
     time-outs excluded).
     """
 
-    lin_vel_b: np.ndarray
-    ang_vel_b: np.ndarray
-    cmd: np.ndarray
-    height: np.ndarray
-    height_des: np.ndarray
-    pitch: np.ndarray
-    roll: np.ndarray
-    terrain_pitch: np.ndarray
-    tau: np.ndarray
-    qd: np.ndarray
-    qdd: np.ndarray
-    q_des: np.ndarray
-    q_des_prev: np.ndarray
-    q_des_prev2: np.ndarray
-    contact: np.ndarray
-    contact_des: np.ndarray
-    swing: np.ndarray
-    foot_height: np.ndarray
-    foot_height_des: np.ndarray
-    feet_xy_h: np.ndarray
-    feet_xy_ref: np.ndarray
-    undesired_contacts: np.ndarray
-    terminated: np.ndarray | None = None
+    lin_vel_b: Array
+    ang_vel_b: Array
+    cmd: Array
+    height: Array
+    height_des: Array
+    pitch: Array
+    roll: Array
+    terrain_pitch: Array
+    tau: Array
+    qd: Array
+    qdd: Array
+    q_des: Array
+    q_des_prev: Array
+    q_des_prev2: Array
+    contact: Array
+    contact_des: Array
+    swing: Array
+    foot_height: Array
+    foot_height_des: Array
+    feet_xy_h: Array
+    feet_xy_ref: Array
+    undesired_contacts: Array
+    terminated: Array | None = None
 
 
-def base_linear_velocity(s: RewardState) -> np.ndarray:
+def base_linear_velocity(s: RewardState) -> Array:
     """exp(-|v_des - v|^2 / 0.25) on the planar velocity."""
-    err = np.sum((s.cmd[:, :2] - s.lin_vel_b[:, :2]) ** 2, axis=1)
-    return np.exp(-err / 0.25)
+    xp = array_namespace(s.height)
+    err = xp.sum((s.cmd[:, :2] - s.lin_vel_b[:, :2]) ** 2, axis=1)
+    return xp.exp(-err / 0.25)
 
 
-def base_angular_velocity(s: RewardState) -> np.ndarray:
+def base_angular_velocity(s: RewardState) -> Array:
     """-(w_des - w)^2 with w_des = (0, 0, wz_cmd): yaw-rate error and roll/pitch rates."""
-    w_des = np.zeros_like(s.ang_vel_b)
+    xp = array_namespace(s.height)
+    w_des = xp.zeros_like(s.ang_vel_b)
     w_des[:, 2] = s.cmd[:, 2]
-    return -np.sum((w_des - s.ang_vel_b) ** 2, axis=1)
+    return -xp.sum((w_des - s.ang_vel_b) ** 2, axis=1)
 
 
-def base_linear_velocity_precise(s: RewardState) -> np.ndarray:
+def base_linear_velocity_precise(s: RewardState) -> Array:
     """exp(-|v_des - v|^2 / 0.01): sharper planar velocity tracking (0.1 m/s scale)."""
-    err = np.sum((s.cmd[:, :2] - s.lin_vel_b[:, :2]) ** 2, axis=1)
-    return np.exp(-err / 0.01)
+    xp = array_namespace(s.height)
+    err = xp.sum((s.cmd[:, :2] - s.lin_vel_b[:, :2]) ** 2, axis=1)
+    return xp.exp(-err / 0.01)
 
 
-def yaw_rate_precise(s: RewardState) -> np.ndarray:
+def yaw_rate_precise(s: RewardState) -> Array:
     """exp(-(wz_des - wz)^2 / 0.02): sharper yaw-rate tracking."""
-    return np.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.02)
+    xp = array_namespace(s.height)
+    return xp.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.02)
 
 
-def yaw_rate_tracking(s: RewardState) -> np.ndarray:
+def yaw_rate_tracking(s: RewardState) -> Array:
     """exp(-(wz_des - wz)^2 / 0.25): the authors' positive yaw-tracking term."""
-    return np.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.25)
+    xp = array_namespace(s.height)
+    return xp.exp(-((s.cmd[:, 2] - s.ang_vel_b[:, 2]) ** 2) / 0.25)
 
 
-def vertical_velocity(s: RewardState) -> np.ndarray:
+def vertical_velocity(s: RewardState) -> Array:
     """-vz^2 (authors' term)."""
     return -(s.lin_vel_b[:, 2] ** 2)
 
 
-def _pitch_error(s: RewardState) -> np.ndarray:
+def _pitch_error(s: RewardState) -> Array:
     """theta_terrain + theta_des - theta: the pitch target follows the ground plus the command."""
     return s.terrain_pitch + s.cmd[:, 4] - s.pitch
 
 
-def base_orientation(s: RewardState) -> np.ndarray:
+def base_orientation(s: RewardState) -> Array:
     """-(theta_terrain + theta_des - theta)^2 - roll^2."""
     return -(_pitch_error(s) ** 2) - s.roll**2
 
 
-def base_height(s: RewardState) -> np.ndarray:
+def base_height(s: RewardState) -> Array:
     """exp(-(h_des - h)^2 / 0.01), h above the terrain."""
-    return np.exp(-((s.height_des - s.height) ** 2) / 0.01)
+    xp = array_namespace(s.height)
+    return xp.exp(-((s.height_des - s.height) ** 2) / 0.01)
 
 
-def base_height_precise(s: RewardState) -> np.ndarray:
+def base_height_precise(s: RewardState) -> Array:
     """exp(-(h_des - h)^2 / 0.0004): a sharper height term for centimetre tracking."""
-    return np.exp(-((s.height_des - s.height) ** 2) / 0.0004)
+    xp = array_namespace(s.height)
+    return xp.exp(-((s.height_des - s.height) ** 2) / 0.0004)
 
 
-def base_pitch_precise(s: RewardState) -> np.ndarray:
+def base_pitch_precise(s: RewardState) -> Array:
     """exp(-(theta_terrain + theta_des - theta)^2 / 0.0025): sharper pitch tracking."""
-    return np.exp(-(_pitch_error(s) ** 2) / 0.0025)
+    xp = array_namespace(s.height)
+    return xp.exp(-(_pitch_error(s) ** 2) / 0.0025)
 
 
-def base_pitch_tracking(s: RewardState) -> np.ndarray:
+def base_pitch_tracking(s: RewardState) -> Array:
     """exp(-(theta_terrain + theta_des - theta)^2 / 0.04): a wide pitch kernel, not in Table I.
 
     The 0.0025 kernel of `base_pitch_precise` is flat beyond ~0.1 rad of error (e^-16 at
     0.2 rad), so a policy that has stopped following the pitch command gets no gradient back
     from it; this 0.2 rad kernel still pays 37 % at 0.2 rad. Weight 0 by default.
     """
-    return np.exp(-(_pitch_error(s) ** 2) / 0.04)
+    xp = array_namespace(s.height)
+    return xp.exp(-(_pitch_error(s) ** 2) / 0.04)
 
 
-def joint_torques(s: RewardState) -> np.ndarray:
+def joint_torques(s: RewardState) -> Array:
     """-|tau|^2."""
-    return -np.sum(s.tau**2, axis=1)
+    xp = array_namespace(s.height)
+    return -xp.sum(s.tau**2, axis=1)
 
 
-def joint_acceleration(s: RewardState) -> np.ndarray:
+def joint_acceleration(s: RewardState) -> Array:
     """-|qdd|^2."""
-    return -np.sum(s.qdd**2, axis=1)
+    xp = array_namespace(s.height)
+    return -xp.sum(s.qdd**2, axis=1)
 
 
-def joint_energy(s: RewardState) -> np.ndarray:
+def joint_energy(s: RewardState) -> Array:
     """-|qd . tau| summed over joints as absolute mechanical power."""
-    return -np.sum(np.abs(s.qd * s.tau), axis=1)
+    xp = array_namespace(s.height)
+    return -xp.sum(xp.abs(s.qd * s.tau), axis=1)
 
 
-def undesired_contact(s: RewardState) -> np.ndarray:
+def undesired_contact(s: RewardState) -> Array:
     """-1 for each base, hip or thigh collision."""
-    return -s.undesired_contacts.astype(np.float64)
+    xp = array_namespace(s.height)
+    return -xp.astype(s.undesired_contacts, xp.float64)
 
 
-def termination(s: RewardState) -> np.ndarray:
+def termination(s: RewardState) -> Array:
     """-1 on the step the robot falls (not part of Table I; weight 0 by default).
 
     The step reward is weight x dt x term, so a weight W costs a fall W x dt: W = 1000 at the
     50 Hz policy is -20, about the discounted value of 100 more steps of good tracking.
     """
+    xp = array_namespace(s.height)
     if s.terminated is None:
-        return np.zeros(len(s.height))
-    return -s.terminated.astype(np.float64)
+        return xp.zeros(s.height.shape[0], dtype=xp.float64, device=device(s.height))
+    return -xp.astype(s.terminated, xp.float64)
 
 
-def action_rate(s: RewardState) -> np.ndarray:
+def action_rate(s: RewardState) -> Array:
     """-|q_des_k - q_des_{k-1}|^2."""
-    return -np.sum((s.q_des - s.q_des_prev) ** 2, axis=1)
+    xp = array_namespace(s.height)
+    return -xp.sum((s.q_des - s.q_des_prev) ** 2, axis=1)
 
 
-def action_smoothness(s: RewardState) -> np.ndarray:
+def action_smoothness(s: RewardState) -> Array:
     """-|q_des_k - 2 q_des_{k-1} + q_des_{k-2}|^2 (second difference)."""
-    return -np.sum((s.q_des - 2.0 * s.q_des_prev + s.q_des_prev2) ** 2, axis=1)
+    xp = array_namespace(s.height)
+    return -xp.sum((s.q_des - 2.0 * s.q_des_prev + s.q_des_prev2) ** 2, axis=1)
 
 
-def feet_contact_suggestion(s: RewardState) -> np.ndarray:
+def feet_contact_suggestion(s: RewardState) -> Array:
     """sum over feet of -|c_des - c|."""
-    return -np.sum(np.abs(s.contact_des - s.contact), axis=1)
+    xp = array_namespace(s.height)
+    return -xp.sum(xp.abs(s.contact_des - s.contact), axis=1)
 
 
-def _swing_clearance(s: RewardState, kernel: float) -> np.ndarray:
+def _swing_clearance(s: RewardState, kernel: float) -> Array:
+    xp = array_namespace(s.height)
     err = (s.foot_height_des - s.foot_height) ** 2
-    return np.sum(np.exp(-err / kernel) * s.swing, axis=1)
+    return xp.sum(xp.exp(-err / kernel) * s.swing, axis=1)
 
 
-def feet_height_clearance(s: RewardState) -> np.ndarray:
+def feet_height_clearance(s: RewardState) -> Array:
     """sum over swing feet of exp(-(p_des_z + h_terrain - p_z)^2 / 0.01), heights above terrain."""
     return _swing_clearance(s, 0.01)
 
 
-def feet_height_clearance_precise(s: RewardState) -> np.ndarray:
+def feet_height_clearance_precise(s: RewardState) -> Array:
     """The clearance term with a 3 cm kernel, exp(-err^2 / 0.001): not in Table I.
 
     The paper's 0.01 kernel pays 85 % for a foot 4 cm under its reference, too little to teach
@@ -192,7 +217,7 @@ def feet_height_clearance_precise(s: RewardState) -> np.ndarray:
 BACKWARD_VX = -0.1  # [m/s] commanded forward speed below which a robot counts as walking backward
 
 
-def feet_height_clearance_backward(s: RewardState) -> np.ndarray:
+def feet_height_clearance_backward(s: RewardState) -> Array:
     """`feet_height_clearance_precise`, paid only while the command walks backward: not in Table I.
 
     Written for stage 7, whose backward trot shuffled (swing apex 1.5 cm against the 5 cm
@@ -203,12 +228,13 @@ def feet_height_clearance_backward(s: RewardState) -> np.ndarray:
     return feet_height_clearance_precise(s) * (s.cmd[:, 0] < BACKWARD_VX)
 
 
-def feet_to_hips(s: RewardState) -> np.ndarray:
+def feet_to_hips(s: RewardState) -> Array:
     """-sum over feet of |p_ref_xy - p_xy|^2 (foot minus hip, horizontal frame)."""
-    return -np.sum((s.feet_xy_ref[None] - s.feet_xy_h) ** 2, axis=(1, 2))
+    xp = array_namespace(s.height)
+    return -xp.sum((s.feet_xy_ref[None] - s.feet_xy_h) ** 2, axis=(1, 2))
 
 
-REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
+REWARD_TERMS: dict[str, Callable[[RewardState], Array]] = {
     f.__name__: f
     for f in (
         base_linear_velocity,
@@ -240,11 +266,15 @@ REWARD_TERMS: dict[str, Callable[[RewardState], np.ndarray]] = {
 
 def compute_rewards(
     s: RewardState, weights: dict[str, float], dt: float
-) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+) -> tuple[Array, dict[str, Array]]:
     """Weighted sum of the listed terms times the policy step `dt` [s]; also each weighted term."""
     unknown = set(weights) - set(REWARD_TERMS)
     if unknown:
         raise KeyError(f"unknown reward terms {sorted(unknown)}; known: {sorted(REWARD_TERMS)}")
     parts = {name: (w * dt) * REWARD_TERMS[name](s) for name, w in weights.items() if w != 0.0}
-    total = np.sum(list(parts.values()), axis=0) if parts else np.zeros(len(s.height))
-    return total.astype(np.float32), parts
+    xp = array_namespace(s.height)
+    if parts:
+        total = xp.sum(xp.stack([xp.astype(p, xp.float64) for p in parts.values()]), axis=0)
+    else:
+        total = xp.zeros(s.height.shape[0], dtype=xp.float64, device=device(s.height))
+    return xp.astype(total, xp.float32), parts

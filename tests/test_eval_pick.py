@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 import yaml
 
+from binwalker.errors import UserError
 from binwalker.mission import pick_eval as pe
 from binwalker.mission import pick_scenes as ps
 from binwalker.mission.scenario import dump, load, parse
@@ -114,6 +115,10 @@ def test_every_type_and_terrain_appears_in_the_jobs() -> None:
         pe.pick_jobs([0], types=("banana",))
     with pytest.raises(ValueError, match="terrain"):
         ps.pick_scenario(0, "ice", "cup")
+    assert {j.state for j in jobs} == {"estimator"}  # the robot's own estimate by default
+    assert {j.state for j in pe.pick_jobs([0], state="truth")} == {"truth"}
+    with pytest.raises(UserError, match=r"'oracle'.*estimator, truth"):
+        pe.pick_jobs([0], state="oracle")
 
 
 # --- the figures, from synthetic trial records ------------------------------------------------
@@ -240,6 +245,12 @@ def test_write_outputs_gives_replayable_files(tmp_path) -> None:
     assert entry["file"] == str(files[0]) and files[-1].name == "report.json"
     assert load(files[0]).scene == sc.scene
     assert entry["replay"] == f"binwalker run {files[0]} --collect 1 --segmenter gt"
+    on_truth = pe.trial_record(
+        pe.PickJob(sc, sc.scene.litter[0].type, "rough", 5, "near_bench", state="truth"),
+        _report(["approach"], False, "never detected"),
+    )
+    assert on_truth["state"] == "truth"
+    assert pe._failed(on_truth)["replay"].endswith(" --segmenter gt --state truth")
 
 
 # --- small real runs in the mission loop ------------------------------------------------------
@@ -347,6 +358,7 @@ def test_cli_prints_strict_json_and_writes_the_failed_scenarios(monkeypatch, tmp
     result = json.loads(out)
     assert asked["trials"] == 3 and asked["seed"] == 7 and asked["jobs"] == 2
     assert asked["terrains"] == ("flat",) and asked["types"] == ("cup",) and asked["ray"] is None
+    assert asked["state"] == "estimator"
     assert result["overall"]["success"] == 0.0
     replay = result["failed_trials"][0]["replay"]
     assert replay.startswith("binwalker run ") and replay.endswith(" --collect 1 --segmenter gt")

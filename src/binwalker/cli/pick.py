@@ -19,6 +19,7 @@ from binwalker.cli.common import (
     error,
     print_json,
 )
+from binwalker.cli.mission import add_state
 from binwalker.world.litter import LITTER_TYPES
 from binwalker.world.terrain import TERRAINS
 
@@ -38,6 +39,7 @@ def add_eval_pick(commands: Commands, name: str, help_text: str) -> argparse.Arg
     p.add_argument("--jobs", type=JOBS, default=1, help="trials run at a time, one process each")
     add_ray(p, "trials")
     p.add_argument("--segmenter", default="auto", choices=SEGMENTERS, help="perception segmenter")
+    add_state(p)
     p.add_argument(
         "--out",
         default=DEFAULT_OUT,
@@ -64,6 +66,7 @@ def cmd_eval_pick(args: argparse.Namespace) -> int:
         jobs=int(args.jobs),
         ray=args.ray,
         segmenter=args.segmenter,
+        state=args.state,
     )
     try:
         files = write_outputs(result, args.out)

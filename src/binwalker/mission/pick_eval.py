@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from binwalker.estimation.onboard import check_state_source
 from binwalker.mission.config import GraspConfig
 from binwalker.mission.pick_scenes import PICK_TIME_LIMIT_S, condition_of, pick_scenario
 from binwalker.mission.scenario import Scenario, dump
@@ -80,6 +81,7 @@ class PickJob:
     segmenter: str = "auto"
     policy_dir: str | None = None
     subsystems: Callable[[Any], Any] | None = None
+    state: str = "estimator"  # what the robot knows of itself (`RunOptions.state`)
 
 
 def pick_jobs(
@@ -90,6 +92,7 @@ def pick_jobs(
     segmenter: str = "auto",
     policy_dir: str | None = None,
     subsystems: Callable[[Any], Any] | None = None,
+    state: str = "estimator",
 ) -> list[PickJob]:
     """The trials of every seed for every terrain and litter type (terrain, then type, then
     seed order)."""
@@ -109,6 +112,7 @@ def pick_jobs(
             segmenter,
             policy_dir,
             subsystems,
+            check_state_source(state),
         )
         for t in terrains
         for ty in types
@@ -126,6 +130,7 @@ def run_trial(job: PickJob) -> dict[str, Any]:
         policy_dir=job.policy_dir,
         mission=MissionConfig.collecting(COLLECT),
         subsystems=job.subsystems,
+        state=job.state,
     )
     return trial_record(job, run_scenario(job.scenario, opts))
 
@@ -165,6 +170,7 @@ def trial_record(job: PickJob, report: dict[str, Any]) -> dict[str, Any]:
         "failure": kind,
         "failure_detail": detail,
         "final_state": report["final_state"],
+        "state": job.state,
         "falls": report["falls"],
         "segmenter": report["segmenter"],
         "policy_dir": job.policy_dir,
@@ -263,7 +269,7 @@ def eval_pick(
     """Run `trials` trials (seeds `seed` .. `seed + trials - 1`, or `seeds`) per terrain and
     litter type through the executor (`runtime.executor.map_jobs`: `jobs` local processes, or
     Ray) and aggregate them. `job_options`: `pick_jobs`' time_limit_s, segmenter, policy_dir,
-    subsystems. `progress`: one line per trial on stderr as it ends."""
+    subsystems, state. `progress`: one line per trial on stderr as it ends."""
     from binwalker.runtime.executor import map_jobs
 
     if trials < 1:
@@ -281,6 +287,7 @@ def eval_pick(
         "time_limit_s": jobs_list[0].scenario.time_limit_s,
         "collect": COLLECT,
         "segmenter": sorted({str(r["segmenter"]) for r in records}),
+        "state": jobs_list[0].state,
         **aggregate(records),
         "failed_trials": [_failed(r) for r in records if not r["success"]],
         "records": [{k: v for k, v in r.items() if k != "scenario_yaml"} for r in records],
@@ -294,6 +301,8 @@ def _failed(rec: dict[str, Any]) -> dict[str, Any]:
     None until `write_outputs`) and the command replaying it (`replay`)."""
     keys = ("scenario", "type", "terrain", "seed", "condition", "failure", "failure_detail")
     flags = " --segmenter gt" if rec["segmenter"] == "gt" else ""
+    if rec["state"] != "estimator":
+        flags += f" --state {rec['state']}"
     if rec["policy_dir"] is not None:
         flags += f" --policy {rec['policy_dir']}"
     return {

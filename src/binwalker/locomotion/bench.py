@@ -143,15 +143,18 @@ def _raw_rate(env: Any, n_calls: int) -> float:
     """Env steps/s of the env's physics backend alone (`mujoco.rollout` or MuJoCo Warp): the
     env's models, states and robots, controls fixed, `n_calls` policy steps."""
     cfg = env.cfg
-    models = [env.variants[v] for v in env.variant_of]
     control = np.repeat(env.ctrl[:, None, :], cfg.decimation, axis=1)
     state = env.state.copy()
+    if env.warp is not None:
+        t0 = time.perf_counter()
+        for _ in range(n_calls):
+            state, _ = env.warp.rollout(env.variant_of, state, control, cfg.decimation)
+        return n_calls * env.num_envs / (time.perf_counter() - t0)
+    models = [env.variants[v] for v in env.variant_of]
     out_state = np.zeros((env.num_envs, cfg.decimation, env.nstate))
     out_sens = np.zeros((env.num_envs, cfg.decimation, env.model.nsensordata))
     t0 = time.perf_counter()
-    for _ in range(n_calls if env.warp is not None else 0):
-        state, _ = env.warp.rollout(env.variant_of, state, control, cfg.decimation)
-    for _ in range(n_calls if env.warp is None else 0):
+    for _ in range(n_calls):
         out, _ = env.pool.rollout(
             models,
             env.datas,
@@ -163,5 +166,4 @@ def _raw_rate(env: Any, n_calls: int) -> float:
             sensordata=out_sens,
         )
         state = out[:, -1].copy()
-    raw_s = time.perf_counter() - t0
-    return n_calls * env.num_envs / raw_s
+    return n_calls * env.num_envs / (time.perf_counter() - t0)

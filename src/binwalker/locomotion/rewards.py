@@ -14,11 +14,10 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
 
 from array_api_compat import array_namespace, device
 
-Array = Any  # an array of the Python array API: numpy.ndarray, torch.Tensor, ...
+from binwalker.locomotion.observation import Array
 
 
 @dataclass

@@ -122,7 +122,11 @@ class WarpRollout:
             self.m.opt.warn_overflow = 0  # overflow is checked after each rollout instead
             self.d = mjw.make_data(model, nworld=self.nworld, nconmax=nconmax, njmax=njmax)
             self._state = wp.zeros((self.nworld, self.nstate), dtype=float)
-            self._ctrl = wp.zeros((self.nworld, model.nu), dtype=float)
+        # each batched field's value per variant, (nvariant, ...) float32: gathered per world
+        self._tables = {
+            f: np.stack([getattr(v, f) for v in self.variants]).astype(np.float32)
+            for f in self.fields
+        }
         self._sens: Any = None
         self._variant_of: np.ndarray | None = None
         self._record = _record_kernel(wp)
@@ -130,9 +134,8 @@ class WarpRollout:
     def _set_variants(self, variant_of: np.ndarray) -> None:
         if self._variant_of is not None and np.array_equal(variant_of, self._variant_of):
             return
-        for name in self.fields:
-            table = np.stack([getattr(v, name) for v in self.variants])
-            getattr(self.m, name).assign(table[variant_of].astype(np.float32))
+        for name, table in self._tables.items():
+            getattr(self.m, name).assign(table[variant_of])
         self._variant_of = variant_of.copy()
 
     def _sensor_buffer(self, nstep: int) -> Any:
@@ -154,8 +157,7 @@ class WarpRollout:
             self.d.overflow.zero_()
             self._state.assign(state.astype(np.float32))
             mjw.set_state(self.m, self.d, self._state, STATE_SPEC)
-            self._ctrl.assign(control[:, 0].astype(np.float32))
-            wp.copy(self.d.ctrl, self._ctrl)
+            self.d.ctrl.assign(control[:, 0].astype(np.float32))
             for k in range(nstep):
                 mjw.step(self.m, self.d)
                 if self.model.nsensordata:

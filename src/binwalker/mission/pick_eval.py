@@ -102,6 +102,7 @@ def pick_jobs(
     for ty in types:
         if ty not in LITTER_TYPES:
             raise ValueError(f"--type {ty!r} unknown; expected one of {list(LITTER_TYPES)}")
+    check_state_source(state)
     return [
         PickJob(
             pick_scenario(s, t, ty, time_limit_s),
@@ -112,7 +113,7 @@ def pick_jobs(
             segmenter,
             policy_dir,
             subsystems,
-            check_state_source(state),
+            state,
         )
         for t in terrains
         for ty in types

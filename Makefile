@@ -9,6 +9,14 @@ STAMP := $(VENV)/.installed
 # torch/torchvision pair that works with ultralytics on these machines (taken from local disk).
 TORCH := torch==2.14.1 torchvision==0.29.1
 export MUJOCO_GL ?= egl
+# pip with retries: a download cut off part-way (the 150 MB warp-lang wheel is the largest) is
+# resumed, and the whole install is tried up to three times before setup fails.
+PIP_INSTALL = for try in 1 2 3; do \
+	  $(BIN)/pip install -q --retries 10 --timeout 60 $(1) && break; \
+	  [ $$try = 3 ] && exit 1; echo "pip install failed (try $$try of 3), retrying in 30 s"; sleep 30; \
+	done
+RESUME := --resume-retries 30
+PACKAGE := -e '.[train,dev,ray,warp]'
 
 .PHONY: setup sysdeps demo test test-slow lint format clean
 
@@ -24,9 +32,9 @@ sysdeps:
 # requirements.lock pins every package to the version the tests and figures were run with.
 $(STAMP): pyproject.toml requirements.lock
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
-	$(BIN)/pip install -q --upgrade pip
-	$(BIN)/pip install -q -c requirements.lock $(TORCH)
-	$(BIN)/pip install -q -c requirements.lock -e '.[train,dev,ray,warp]'
+	@$(call PIP_INSTALL,--upgrade pip)
+	@$(call PIP_INSTALL,$(RESUME) -c requirements.lock $(TORCH))
+	@$(call PIP_INSTALL,$(RESUME) -c requirements.lock $(PACKAGE))
 	@touch $(STAMP)
 
 demo: setup

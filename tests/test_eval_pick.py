@@ -253,6 +253,66 @@ def test_write_outputs_gives_replayable_files(tmp_path) -> None:
     assert pe._failed(on_truth)["replay"].endswith(" --segmenter gt --state truth")
 
 
+# --- the trial log and --resume ----------------------------------------------------------------
+def _logged_runs(monkeypatch, stop_after: int | None = None) -> list[str]:
+    """Trials as synthetic reports (odd seeds miss); with `stop_after`, the evaluation is
+    interrupted (Ctrl-C) when that many trials have ended. Returns the scenarios run."""
+    grasp = ["approach", "pre-grasp", "grasp", "verify", "litter-loading", "open-gripper"]
+    ran: list[str] = []
+
+    def fake_trial(job: pe.PickJob) -> dict[str, Any]:
+        if stop_after is not None and len(ran) == stop_after:
+            raise KeyboardInterrupt
+        ran.append(job.scenario.name)
+        if job.seed % 2:
+            return pe.trial_record(job, _report(["approach"], False, "never detected"))
+        return pe.trial_record(job, _report(grasp, True, None))
+
+    monkeypatch.setattr(pe, "run_trial", fake_trial)
+    return ran
+
+
+def _eval(out, **kw: Any) -> dict[str, Any]:
+    return pe.eval_pick(
+        trials=4, terrains=("flat",), types=("cup", "can_330ml"), progress=False, log_dir=out, **kw
+    )
+
+
+def test_an_interrupted_eval_pick_keeps_its_trials_and_resumes_with_the_rest(
+    monkeypatch, tmp_path
+) -> None:
+    import json
+
+    _logged_runs(monkeypatch)
+    whole = _eval(tmp_path / "whole")
+    lines = (tmp_path / "whole" / "trials.jsonl").read_text().splitlines()
+    assert json.loads(lines[0])["eval_pick"]["state"] == "estimator"
+    assert [json.loads(x)["scenario"] for x in lines[1:]] == [
+        r["scenario"] for r in whole["records"]
+    ]
+    ran = _logged_runs(monkeypatch, stop_after=3)
+    out = tmp_path / "cut"
+    with pytest.raises(KeyboardInterrupt):
+        _eval(out)
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 1 + 3  # header + 3 ended
+    with (out / "trials.jsonl").open("a") as f:
+        f.write('{"scenario": "pick_fl')  # a line cut off as the process was killed
+    ran = _logged_runs(monkeypatch)
+    again = _eval(out, resume=True)
+    assert len(ran) == 8 - 3 and again["resumed_trials"] == 3  # only the missing ones ran
+    for key in ("overall", "by_terrain", "failed_trials", "seeds"):
+        assert again[key] == whole[key], key
+    assert [r["scenario"] for r in again["records"]] == [r["scenario"] for r in whole["records"]]
+    # a resumed run must ask for what the log measured; a new run does not overwrite one
+    with pytest.raises(UserError, match=r"other options \(state 'estimator' there, 'truth'"):
+        _eval(out, resume=True, state="truth")
+    with pytest.raises(UserError, match="--resume continues it"):
+        _eval(out)
+    with pytest.raises(UserError, match="not found"):
+        _eval(tmp_path / "none", resume=True)
+    assert len((out / "trials.jsonl").read_text().splitlines()) == 1 + 8
+
+
 # --- small real runs in the mission loop ------------------------------------------------------
 # open-ground flat seeds with the item 0.6-1 m away (0.91 m ahead, 0.81 m to the right)
 NEAR_SEEDS = (11, 3)
@@ -359,10 +419,13 @@ def test_cli_prints_strict_json_and_writes_the_failed_scenarios(monkeypatch, tmp
     assert asked["trials"] == 3 and asked["seed"] == 7 and asked["jobs"] == 2
     assert asked["terrains"] == ("flat",) and asked["types"] == ("cup",) and asked["ray"] is None
     assert asked["state"] == "estimator"
+    assert asked["log_dir"] == str(out_dir) and asked["resume"] is False
     assert result["overall"]["success"] == 0.0
     replay = result["failed_trials"][0]["replay"]
     assert replay.startswith("binwalker run ") and replay.endswith(" --collect 1 --segmenter gt")
     assert load(result["failed_trials"][0]["file"]).scene == sc.scene
     assert replay in err and (out_dir / "report.json").is_file()
+    assert main([*argv, "--out", str(out_dir), "--resume"]) == 0 and asked["resume"] is True
+    capsys.readouterr()
     assert main(["eval", "pick", "--ray", "somewhere", "--out", str(out_dir)]) == 2
     assert "--ray 'somewhere'" in capsys.readouterr().err

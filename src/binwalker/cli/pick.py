@@ -43,7 +43,13 @@ def add_eval_pick(commands: Commands, name: str, help_text: str) -> argparse.Arg
     p.add_argument(
         "--out",
         default=DEFAULT_OUT,
-        help=f"folder for report.json and the failed trials' scenarios (default {DEFAULT_OUT})",
+        help="folder for report.json, trials.jsonl (each trial's record as it ends) and the "
+        f"failed trials' scenarios (default {DEFAULT_OUT})",
+    )
+    p.add_argument(
+        "--resume",
+        action="store_true",
+        help="go on with the evaluation in --out: run only the trials its trials.jsonl lacks",
     )
     p.set_defaults(func=cmd_eval_pick)
     return p
@@ -67,6 +73,8 @@ def cmd_eval_pick(args: argparse.Namespace) -> int:
         ray=args.ray,
         segmenter=args.segmenter,
         state=args.state,
+        log_dir=args.out,
+        resume=bool(args.resume),
     )
     try:
         files = write_outputs(result, args.out)

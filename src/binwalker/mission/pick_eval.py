@@ -29,6 +29,8 @@ Per trial (`trial_record`), from the run report:
 percentile of the cycle times); `eval_pick` runs the trials and groups them by terrain and
 type, by condition and overall. The scenario YAML of every failed trial comes back with the
 result (`failed_trials`); `write_outputs` writes them for `binwalker run FILE --collect 1`.
+With an output folder, each record is also logged as its trial ends (`pick_log`), and a
+resumed evaluation runs only the trials missing there.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ import numpy as np
 
 from binwalker.estimation.onboard import check_state_source
 from binwalker.mission.config import GraspConfig
+from binwalker.mission.pick_log import LOG_NAME, TrialLog
 from binwalker.mission.pick_scenes import PICK_TIME_LIMIT_S, condition_of, pick_scenario
 from binwalker.mission.scenario import Scenario, dump
 from binwalker.world.litter import LITTER_TYPES
@@ -265,23 +268,41 @@ def eval_pick(
     ray: str | None = None,
     seeds: Sequence[int] | None = None,
     progress: bool = True,
+    log_dir: str | Path | None = None,
+    resume: bool = False,
     **job_options: Any,
 ) -> dict[str, Any]:
     """Run `trials` trials (seeds `seed` .. `seed + trials - 1`, or `seeds`) per terrain and
     litter type through the executor (`runtime.executor.map_jobs`: `jobs` local processes, or
     Ray) and aggregate them. `job_options`: `pick_jobs`' time_limit_s, segmenter, policy_dir,
-    subsystems, state. `progress`: one line per trial on stderr as it ends."""
+    subsystems, state. `progress`: one line per trial on stderr as it ends. `log_dir`: each
+    trial's record goes to its trial log (`pick_log`) as it ends; `resume`: the trials that
+    log holds are not run again."""
     from binwalker.runtime.executor import map_jobs
 
     if trials < 1:
         raise ValueError(f"--trials must be >= 1, got {trials}")
     seed_list = list(range(seed, seed + trials)) if seeds is None else list(seeds)
     jobs_list = pick_jobs(seed_list, terrains, types, **job_options)
-    records = []
-    for rec in map_jobs(run_trial, jobs_list, jobs=jobs, ray=ray):
-        records.append(rec)
+    log = None
+    if log_dir is not None:
+        j0 = jobs_list[0]
+        options = {
+            "time_limit_s": j0.scenario.time_limit_s,
+            "segmenter": j0.segmenter,
+            "state": j0.state,
+            "policy_dir": j0.policy_dir,
+        }
+        log = TrialLog(Path(log_dir) / LOG_NAME, options, resume)
+    done = {} if log is None else dict(log.done)
+    todo = [j for j in jobs_list if j.scenario.name not in done]
+    for rec in map_jobs(run_trial, todo, jobs=jobs, ray=ray):
+        if log is not None:
+            log.add(rec)
+        done[rec["scenario"]] = rec
         if progress:
             print(trial_line(rec), file=sys.stderr, flush=True)
+    records = [done[j.scenario.name] for j in jobs_list]
     result = {
         "trials_per_type": len(seed_list),
         "seeds": seed_list,
@@ -293,6 +314,7 @@ def eval_pick(
         "failed_trials": [_failed(r) for r in records if not r["success"]],
         "records": [{k: v for k, v in r.items() if k != "scenario_yaml"} for r in records],
         "wall_time_s": round(sum(r["wall_time_s"] for r in records), 1),
+        "resumed_trials": len(jobs_list) - len(todo),
     }
     return result
 

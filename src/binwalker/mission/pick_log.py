@@ -24,7 +24,7 @@ HEADER_KEY = "eval_pick"
 class TrialLog:
     """The trial log at `path` for a run with `options`: a new one (`resume` False: refused
     where the file already holds trials), or the one a run left (`resume` True), whose
-    records by scenario name are in `done`."""
+    records by scenario name are in `done` (the records read back; `add` only appends)."""
 
     def __init__(self, path: str | Path, options: dict[str, Any], resume: bool) -> None:
         self.path = Path(path)
@@ -39,13 +39,11 @@ class TrialLog:
                 "it, or choose another --out"
             )
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.path.write_text("")
-        self._append({HEADER_KEY: self.options})
+        self._append({HEADER_KEY: self.options})  # the file is absent or empty
 
     def add(self, record: dict[str, Any]) -> None:
         """Append one finished trial's record (its `scenario` names it)."""
         self._append(record)
-        self.done[record["scenario"]] = record
 
     def _append(self, obj: dict[str, Any]) -> None:
         with self.path.open("a") as f:
